@@ -1,0 +1,97 @@
+"""The `vs25` command: list the built-in scenarios, run one headless (the run contract)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from vs25.carrier import CameraCarrier
+from vs25.control import LAWS
+from vs25.presets import PRESETS, load_scenario
+from vs25.scenario import Scenario
+from vs25.simulation import RunResult, Simulation
+
+
+def _parse_set(items: list[str]) -> dict:
+    """--set key=value pairs; values are JSON when they parse as JSON, else strings."""
+    out = {}
+    for item in items:
+        key, sep, raw = item.partition("=")
+        if not sep or not key:
+            raise ValueError(f"--set takes key=value, got {item!r}.")
+        try:
+            out[key] = json.loads(raw)
+        except json.JSONDecodeError:
+            out[key] = raw
+    return out
+
+
+def make_carrier(scenario: Scenario) -> CameraCarrier | None:
+    """The arm named by scenario.robot, placed for the task; None for a free-flying camera."""
+    if scenario.robot is None:
+        return None
+    from robots import build_arm_carrier  # Pinocchio loads only when an arm is asked for
+
+    return build_arm_carrier(
+        scenario.robot,
+        scenario.desired_pose,
+        scenario.initial_pose,
+        hand_eye_rotation_error_deg=scenario.hand_eye_rotation_error_deg,
+        hand_eye_translation_error_mm=scenario.hand_eye_translation_error_mm,
+    )
+
+
+def run_scenario(scenario: Scenario) -> RunResult:
+    """Run to the end on the scenario's carrier."""
+    return Simulation(scenario, make_carrier(scenario)).run()
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="vs25", description="2½-D visual servoing (Malis, Chaumette & Boudet 1998), headless."
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+    sub.add_parser("scenarios", help="list the built-in scenarios, one a line")
+    run = sub.add_parser("run", help="run a scenario and write its JSON log")
+    run.add_argument("--scenario", required=True, help="a built-in name or a .json/.toml file")
+    run.add_argument("--law", choices=LAWS, help="control law (default: the scenario's)")
+    run.add_argument("--robot", help="carry the camera on this arm (e.g. panda, ur5)")
+    run.add_argument("--out", type=Path, help="where to write run.json")
+    run.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a scenario key, e.g. --set gain=0.5 --set camera.fx=700",
+    )
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _build_parser().parse_args(argv)
+    if args.command == "scenarios":
+        for name in PRESETS:
+            print(name)
+        return 0
+    try:
+        overrides = _parse_set(args.set)
+        if args.law:
+            overrides["law"] = args.law
+        if args.robot:
+            overrides["robot"] = args.robot
+        scenario = load_scenario(args.scenario, overrides)
+        result = run_scenario(scenario)
+        if args.out is not None:
+            args.out.parent.mkdir(parents=True, exist_ok=True)
+            args.out.write_text(json.dumps(result.to_json_dict()), encoding="utf-8")
+    except (ValueError, OSError) as exc:
+        print(f"vs25: error: {exc}", file=sys.stderr)
+        return 2
+    print(result.summary())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

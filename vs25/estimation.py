@@ -1,0 +1,81 @@
+"""From an image to the 2½-D features: homography → partial pose → θu, r, n (§4, eqs. 7–11).
+
+The estimator keeps the normal it chose, so the choice between the two decompositions
+stays consistent over a run (n* is constant in C*).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from vs25.decomposition import (
+    PartialPose,
+    decompose_homography,
+    normalise_homography,
+    select_solution,
+)
+from vs25.homography import check_point_configuration, estimate_homography
+from vs25.lie import log_so3
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """What one image tells the controller.
+
+    H (3, 3): homography, middle singular value 1; singular_values (3,);
+    pose: the chosen partial pose; candidates: every valid one;
+    thetau (3,): θu of c*Rc (the rotation to bring to identity);
+    n (3,): the plane normal in C (eq. 9); r: d/d* (eq. 11).
+    """
+
+    H: np.ndarray
+    singular_values: np.ndarray
+    pose: PartialPose
+    candidates: tuple[PartialPose, ...]
+    thetau: np.ndarray
+    n: np.ndarray
+    r: float
+
+    @property
+    def translation_direction(self) -> np.ndarray:
+        """c*t_c / |c*t_c| (3,), the direction of the camera from its goal, in C*."""
+        t = -self.pose.R.T @ self.pose.t_over_d
+        norm = float(np.linalg.norm(t))
+        return t / norm if norm > 0 else t
+
+
+class PartialPoseEstimator:
+    """Estimates H and the partial pose from current points against a fixed desired image."""
+
+    def __init__(self, desired_xy: np.ndarray, method: str = "linear") -> None:
+        check_point_configuration(desired_xy, "desired image")
+        self.desired_xy = np.array(desired_xy, dtype=float)
+        self.method = method
+        self.previous_normal: np.ndarray | None = None
+        self.forced_index: int | None = None  # the app may force a given candidate
+
+    def estimate(self, current_xy: np.ndarray) -> Estimate:
+        """Estimate for current_xy (n, 2) normalised points, same order as the desired."""
+        check_point_configuration(current_xy, "current image")
+        H = estimate_homography(current_xy, self.desired_xy, self.method, check=False)
+        H, sv = normalise_homography(H)
+        candidates = decompose_homography(H, self.desired_xy, current_xy, self.previous_normal)
+        if self.forced_index is not None and len(candidates) > 1:
+            ordered = sorted(candidates, key=lambda c: -float(c.n_star[2]))
+            pose = ordered[min(self.forced_index, len(ordered) - 1)]
+        else:
+            pose = select_solution(candidates, self.previous_normal)
+        self.previous_normal = pose.n_star
+        n = pose.R @ pose.n_star
+        r = 1.0 + float(n @ pose.t_over_d)
+        return Estimate(
+            H=H if float(np.linalg.det(H)) > 0 else -H,
+            singular_values=sv,
+            pose=pose,
+            candidates=tuple(candidates),
+            thetau=log_so3(pose.R.T),
+            n=n,
+            r=r,
+        )

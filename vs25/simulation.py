@@ -1,0 +1,277 @@
+"""The servo loop: measure → estimate → control → move, one image per sampling period.
+
+`Simulation` advances one image at a time (the app steps it live); `run` goes to the end.
+Deterministic for a given scenario (its seed drives the pixel noise).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from vs25.camera import add_pixel_noise, project
+from vs25.carrier import CameraCarrier, CarrierStop, FreeFlyingCamera
+from vs25.control import (
+    Controller,
+    ControlOutput,
+    HalfwayController,
+    ImageBasedController,
+    PoseBasedController,
+)
+from vs25.errors import DegenerateInput, SingularLaw
+from vs25.estimation import Estimate, PartialPoseEstimator
+from vs25.lie import inverse, log_so3
+from vs25.scenario import Scenario
+
+STATUS_WORDS = {
+    "converged": "every point is within stop_px of its desired pixel",
+    "features_left_image": "a target point left the image or went behind the camera",
+    "max_iterations": "max_iterations images were processed without converging",
+    "diverged": "the camera ran away (10× farther from the plane than at the start "
+    "or the goal) or the law gave a non-finite twist",
+    "singular": "the law's matrix could not be inverted (e.g. nᵀp = 0)",
+    "estimation_failed": "the image did not determine the homography or the pose",
+    "joint_limit": "the arm would cross a joint limit",
+    "unreachable": "the arm cannot reach the initial camera pose",
+}
+
+# A camera farther than this factor × max(initial, desired) distance to the plane has run away.
+_RUNAWAY_FACTOR = 10.0
+
+
+def make_controller(scenario: Scenario, desired_px: np.ndarray) -> Controller:
+    """The scenario's law, fed with the taught image desired_px (n, 2)."""
+    cam = scenario.controller_camera
+    if scenario.law == "2.5d":
+        return HalfwayController(
+            cam,
+            desired_px,
+            scenario.gain,
+            scenario.d_star_guess,
+            scenario.reference_point,
+            scenario.estimator,
+            scenario.depth_feature,
+        )
+    if scenario.law == "ibvs":
+        return ImageBasedController(
+            cam, desired_px, scenario.gain, scenario.d_star_guess, scenario.ibvs_matrix
+        )
+    return PoseBasedController(cam, desired_px, scenario.gain, scenario.target_points)
+
+
+@dataclass(frozen=True)
+class Step:
+    """One processed image k.
+
+    pose (4, 4): oMc when taken; points_px (n, 2): measured pixels; visible (n,);
+    errors_px (n, 2): points_px − desired_px; twist (6,): computed from it (zero on the
+    last image); estimate: the 2½-D partial pose, None when it could not be computed.
+    """
+
+    k: int
+    t: float
+    pose: np.ndarray
+    points_px: np.ndarray
+    visible: np.ndarray
+    errors_px: np.ndarray
+    max_error_px: float
+    twist: np.ndarray
+    estimate: Estimate | None
+    q: np.ndarray | None = None
+
+
+class Simulation:
+    """One run of a scenario, advanced image by image with `step()`."""
+
+    def __init__(self, scenario: Scenario, carrier: CameraCarrier | None = None) -> None:
+        self.scenario = scenario
+        self.carrier = carrier if carrier is not None else FreeFlyingCamera(scenario.initial_pose)
+        self.rng = np.random.default_rng(scenario.seed)
+        self.desired_px = self._measure(scenario.desired_pose)[0]
+        self.controller = make_controller(scenario, self.desired_px)
+        # Other laws do not estimate H; a monitor does, so θu and r can be shown for all.
+        self._monitor = (
+            None
+            if isinstance(self.controller, HalfwayController)
+            else PartialPoseEstimator(
+                scenario.controller_camera.to_normalised(self.desired_px), scenario.estimator
+            )
+        )
+        self.steps: list[Step] = []
+        self.status: str | None = None
+        self.message = ""
+        d0 = abs(float(self.carrier.camera_pose()[2, 3]))
+        self._runaway_distance = _RUNAWAY_FACTOR * max(d0, abs(float(scenario.desired_pose[2, 3])))
+
+    @property
+    def finished(self) -> bool:
+        return self.status is not None
+
+    def _measure(self, oMc: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        proj = project(self.scenario.camera, oMc, self.scenario.target_points)
+        px = add_pixel_noise(proj.pixels_px, self.scenario.noise_px, self.rng)
+        visible = (proj.depths > 0.0) & self.scenario.camera.inside(px)
+        return px, visible, proj.depths
+
+    def _finish(self, status: str, message: str) -> None:
+        self.status = status
+        self.message = message
+
+    def step(self) -> Step | None:
+        """Process the next image; None once the run has ended (see `status`)."""
+        if self.finished:
+            return None
+        s = self.scenario
+        k = len(self.steps)
+        oMc = self.carrier.camera_pose()
+        px, visible, depths = self._measure(oMc)
+        errors = px - self.desired_px
+        max_err = float(np.sqrt((errors**2).sum(axis=1)).max())
+        twist = np.zeros(6)
+        estimate = None
+        out: ControlOutput | None = None
+        if not visible.all():
+            lost = ", ".join(str(j) for j in np.flatnonzero(~visible))
+            self._finish("features_left_image", f"point(s) {lost} left the image at image {k}.")
+        elif abs(float(oMc[2, 3])) > self._runaway_distance:
+            self._finish("diverged", f"the camera ran away from the target (image {k}).")
+        else:
+            try:
+                out = self.controller.compute(px, depths)
+                estimate = out.estimate if out.estimate is not None else self._monitor_estimate(px)
+            except SingularLaw as exc:
+                self._finish("singular", str(exc))
+            except DegenerateInput as exc:
+                self._finish("estimation_failed", str(exc))
+            if out is not None and not np.all(np.isfinite(out.twist)):
+                self._finish("diverged", f"the law gave a non-finite twist at image {k}.")
+            elif max_err < s.stop_px:
+                self._finish("converged", f"max error {max_err:.3f} px < {s.stop_px:g} px.")
+            elif out is not None and not self.finished:
+                twist = out.twist
+        if not self.finished and k + 1 >= s.max_iterations:
+            self._finish("max_iterations", f"{s.max_iterations} images without converging.")
+        q = getattr(self.carrier, "q", None)  # an arm's joints, when the carrier has them
+        record = Step(k, k * s.dt, oMc, px, visible, errors, max_err, twist, estimate, q)
+        self.steps.append(record)
+        if not self.finished:
+            try:
+                self.carrier.move(twist, s.dt)
+            except CarrierStop as exc:
+                self._finish(exc.status, exc.message)
+        return record
+
+    def _monitor_estimate(self, px: np.ndarray) -> Estimate | None:
+        if self._monitor is None:
+            return None
+        try:
+            return self._monitor.estimate(self.scenario.controller_camera.to_normalised(px))
+        except (DegenerateInput, SingularLaw):
+            return None
+
+    def run(self, progress: Callable[[int], None] | None = None) -> RunResult:
+        """Step to the end; `progress(k)` is called after each image."""
+        while self.step() is not None:
+            if progress is not None:
+                progress(len(self.steps))
+        return RunResult(self)
+
+
+class RunResult:
+    """A finished run, in the shape of the run contract (`to_json_dict`)."""
+
+    def __init__(self, sim: Simulation) -> None:
+        self.scenario = sim.scenario
+        self.status = sim.status or "running"
+        self.message = sim.message
+        self.steps = sim.steps
+        self.desired_px = sim.desired_px
+        self.carrier = sim.carrier
+
+    @property
+    def iterations(self) -> int:
+        return len(self.steps)
+
+    @property
+    def final_max_error_px(self) -> float:
+        return self.steps[-1].max_error_px if self.steps else float("nan")
+
+    def first_estimate(self) -> dict | None:
+        """What the first image told the controller, beside the truth (c*Mc0)."""
+        if not self.steps or self.steps[0].estimate is None:
+            return None
+        est = self.steps[0].estimate
+        cdMc = inverse(self.scenario.desired_pose) @ self.steps[0].pose
+        t_true = cdMc[:3, 3]
+        norm = float(np.linalg.norm(t_true))
+        return {
+            "rotation_thetau_deg": np.degrees(est.thetau).tolist(),
+            "true_rotation_thetau_deg": np.degrees(log_so3(cdMc[:3, :3])).tolist(),
+            "translation_direction": est.translation_direction.tolist(),
+            "true_translation_direction": (t_true / norm if norm > 0 else t_true).tolist(),
+            "normal": est.pose.n_star.tolist(),
+            "r": est.r,
+        }
+
+    def summary(self) -> str:
+        return (
+            f"{self.scenario.name} [{self.scenario.law}]: {self.status} after "
+            f"{self.iterations} images, final max error {self.final_max_error_px:.3f} px"
+        )
+
+    def to_json_dict(self) -> dict:
+        """The run contract's run.json (CONVENTIONS.md); non-finite numbers become null."""
+        scenario = self.scenario.to_dict()
+        describe = getattr(self.carrier, "describe", None)
+        if callable(describe):
+            scenario["robot_setup"] = describe()
+        log = {
+            "t": [st.t for st in self.steps],
+            "pose": [st.pose.tolist() for st in self.steps],
+            "v": [st.twist[:3].tolist() for st in self.steps],
+            "omega": [st.twist[3:].tolist() for st in self.steps],
+            "thetau_deg": [
+                None if st.estimate is None else np.degrees(st.estimate.thetau).tolist()
+                for st in self.steps
+            ],
+            "r": [None if st.estimate is None else st.estimate.r for st in self.steps],
+            "ref_error_px": [
+                st.errors_px[self.scenario.reference_point].tolist() for st in self.steps
+            ],
+            "max_error_px": [st.max_error_px for st in self.steps],
+            "points_px": [st.points_px.tolist() for st in self.steps],
+            "visible": [st.visible.tolist() for st in self.steps],
+        }
+        if self.steps and self.steps[0].q is not None:
+            log["q"] = [st.q.tolist() for st in self.steps]
+        return _finite_or_null(
+            {
+                "scenario": scenario,
+                "result": {
+                    "status": self.status,
+                    "iterations": self.iterations,
+                    "final_max_error_px": self.final_max_error_px,
+                    "message": self.message,
+                },
+                "first_estimate": self.first_estimate(),
+                "desired_px": self.desired_px.tolist(),
+                "log": log,
+            }
+        )
+
+
+def _finite_or_null(obj):
+    if isinstance(obj, float):
+        return obj if np.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite_or_null(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_finite_or_null(v) for v in obj]
+    return obj
+
+
+def run(scenario: Scenario, carrier: CameraCarrier | None = None) -> RunResult:
+    """Run a scenario to its end (free-flying camera unless a carrier is given)."""
+    return Simulation(scenario, carrier).run()
