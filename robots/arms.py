@@ -46,7 +46,7 @@ class ArmSpec:
     srdf: str | None
     flange: str  # Pinocchio frame the camera is bolted to
     home: tuple[float, ...]  # joint angles (rad) of the actuated joints, camera looking down
-    eMc: np.ndarray = field(repr=False)  # default hand-eye pose (4, 4), camera in the flange
+    eMc: np.ndarray = field(repr=False)  # noqa: N815  default hand-eye pose (4, 4) in the flange
     locked: tuple[tuple[str, float], ...] = ()  # gripper joints and their fixed values
     description: str = ""
 
@@ -97,7 +97,7 @@ ARM_SPECS: dict[str, ArmSpec] = {
             urdf="z1_description/urdf/z1.urdf",
             srdf="z1_description/srdf/z1.srdf",
             flange="link06",
-            home=(0.0, 1.6767, -1.277, 1.171, 0.0, 0.0),
+            home=(-0.1326, 1.7978, -1.4294, 1.2024, 0.0, -1.7033),
             eMc=_pose(_Z1_TOOL, (0.05, 0.0, 0.04)),
             locked=(("jointGripper", 0.0),),
             description="Unitree Z1, 6 d.o.f. (gripper locked)",
@@ -140,7 +140,7 @@ class Arm:
     flange: str
     joint_names: tuple[str, ...]  # actuated joints, in Pinocchio's order
     q_home: np.ndarray = field(repr=False)  # (nq,) camera looking down, mid-workspace
-    eMc_default: np.ndarray = field(repr=False)  # (4, 4)
+    eMc_default: np.ndarray = field(repr=False)  # noqa: N815  (4, 4) camera in the flange
     limits: JointLimits = field(repr=False)
     velocity_limit: np.ndarray = field(repr=False)  # (nv,) rad/s, from the URDF
     urdf_path: str = ""
@@ -229,7 +229,9 @@ def _build(spec: ArmSpec) -> Arm:
     locked_ids = tuple(full.getJointId(joint_name) for joint_name, _ in spec.locked)
     model = pin.buildReducedModel(full, list(locked_ids), q_ref) if locked_ids else full
     if len(spec.home) != model.nv:
-        raise RuntimeError(f"{spec.name}: home posture has {len(spec.home)} angles, nv = {model.nv}")
+        raise RuntimeError(
+            f"{spec.name}: home posture has {len(spec.home)} angles, nv = {model.nv}"
+        )
     joint_names = tuple(model.names[j] for j in range(1, model.njoints))
     return Arm(
         name=spec.name,

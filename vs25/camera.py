@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from functools import cached_property
 
 import numpy as np
 
@@ -35,12 +36,17 @@ class Intrinsics:
         """The (3, 3) calibration matrix."""
         return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
 
+    @cached_property
+    def _principal_point(self) -> np.ndarray:
+        return np.array([self.cx, self.cy], dtype=float)
+
+    @cached_property
+    def _inverse_focal(self) -> np.ndarray:
+        return np.array([1.0 / self.fx, 1.0 / self.fy])
+
     def to_normalised(self, points_px: np.ndarray) -> np.ndarray:
         """points_px (n, 2) → normalised (x, y) (n, 2), x = (u − cx)/fx."""
-        out = np.empty_like(points_px, dtype=float)
-        out[:, 0] = (points_px[:, 0] - self.cx) / self.fx
-        out[:, 1] = (points_px[:, 1] - self.cy) / self.fy
-        return out
+        return (points_px - self._principal_point) * self._inverse_focal
 
     def to_pixels(self, points_xy: np.ndarray) -> np.ndarray:
         """Normalised (x, y) (n, 2) → pixels (n, 2)."""

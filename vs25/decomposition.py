@@ -19,14 +19,17 @@ _EYE3 = np.eye(3)
 _OPTICAL_AXIS = np.array([0.0, 0.0, 1.0])
 
 # Below this spread of the normalised singular values (σ1 − σ3), H is a rotation to within
-# measurement noise: t/d* is nought and n* is not observable (§ "near-pure rotation").
+# rounding: t/d* is nought and n* is not observable. OpenCV has its own, wider test.
 PURE_ROTATION_TOL = 1e-4
+# σ3/σ1 below this: H maps the plane onto a line (the current points are collinear).
+_RANK_TOL = 1e-7
 
 
 @dataclass(frozen=True)
 class PartialPose:
     """One decomposition of H: R = cRc* (3, 3), t_over_d = c t_c* / d* (3,), n_star (3,)
-    the unit plane normal in C*; `pure_rotation` marks an H indistinguishable from R."""
+    the unit plane normal in C*; `pure_rotation` marks an H indistinguishable from R,
+    whose n_star is then the prior it was given, not a measurement."""
 
     R: np.ndarray
     t_over_d: np.ndarray
@@ -35,10 +38,22 @@ class PartialPose:
 
 
 def normalise_homography(H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """H scaled so that its middle singular value is 1 (then H = R + t n*ᵀ/d* exactly), and
-    its singular values (3,). The sign is left as given; the decomposition fixes it."""
+    """H scaled so that its middle singular value is 1 (then H = R + t n*ᵀ/d* exactly, up to
+    sign), and its singular values (3,) on that scale. Rank-deficient H: DegenerateInput."""
     s = cv2.SVDecomp(H, flags=cv2.SVD_NO_UV)[0].ravel()
+    if not s[2] > _RANK_TOL * s[0]:
+        raise DegenerateInput(
+            "the homography is singular: the points are collinear in one of the images "
+            "(a camera lies in the target plane)."
+        )
     return H / s[1], s / s[1]
+
+
+def homogeneous(points_xy: np.ndarray) -> np.ndarray:
+    """(n, 2) normalised points → (n, 3) rows (x, y, 1)."""
+    out = np.ones((len(points_xy), 3))
+    out[:, :2] = points_xy
+    return out
 
 
 def decompose_homography(
@@ -47,46 +62,52 @@ def decompose_homography(
     current_xy: np.ndarray,
     normal_prior: np.ndarray | None = None,
 ) -> list[PartialPose]:
-    """Every physically valid (R, t/d*, n*) of H (3, 3).
+    """Every physically valid (R, t/d*, n*) of H (3, 3), any scale.
 
     Valid: each desired point is in front of C* (n*ᵀ p* > 0) and each current point in front
     of C ((R n*)ᵀ p > 0); desired_xy and current_xy are (n, 2) normalised points. When H is
-    a rotation to within PURE_ROTATION_TOL the normal cannot be seen: one candidate is
-    returned, built on `normal_prior` (default: the desired optical axis).
+    a rotation to within rounding the normal cannot be seen: one candidate is returned,
+    built on `normal_prior` (default: the desired optical axis), so nothing jumps.
     """
     Hn, sv = normalise_homography(H)
-    ps = np.ones((len(desired_xy), 3))
-    ps[:, :2] = desired_xy
-    p = np.ones((len(current_xy), 3))
-    p[:, :2] = current_xy
+    return decompose_normalised(
+        Hn, sv, homogeneous(desired_xy), homogeneous(current_xy), normal_prior
+    )
+
+
+def decompose_normalised(
+    Hn: np.ndarray,
+    singular_values: np.ndarray,
+    desired_h: np.ndarray,
+    current_h: np.ndarray,
+    normal_prior: np.ndarray | None = None,
+) -> list[PartialPose]:
+    """decompose_homography for Hn and its singular_values (3,) from normalise_homography,
+    and homogeneous points (n, 3)."""
     # H is known up to sign: the right one maps p* in front to p in front (α_j > 0).
-    if float(((ps @ Hn.T)[:, 2] * p[:, 2]).sum()) < 0.0:
+    if float(Hn[2] @ desired_h.sum(axis=0)) < 0.0:
         Hn = -Hn
-    if sv[0] - sv[2] < PURE_ROTATION_TOL:
-        prior = _OPTICAL_AXIS if normal_prior is None else normal_prior
-        return [_with_known_normal(Hn, prior)]
     _, Rs, ts, ns = cv2.decomposeHomographyMat(Hn, _EYE3)
-    if float(np.abs(ns[0]).sum()) < 0.5:
-        # OpenCV's own pure-rotation branch (|HᵀH − I| < 1e-3) returns R = H, n = 0.
+    N = np.concatenate(ns, axis=1)  # (3, k): one normal a column
+    spread = float(singular_values[0] - singular_values[2])
+    if not ns[0].any() or spread < PURE_ROTATION_TOL:
+        # OpenCV's own pure-rotation branch (|HᵀH − I| < 1e-3) returns R = H and n = 0.
         prior = _OPTICAL_AXIS if normal_prior is None else normal_prior
-        return [_with_known_normal(Hn, prior)]
-    out = []
-    for R, t, n in zip(Rs, ts, ns, strict=True):
-        n = n.ravel()
-        if float((ps @ n).min()) <= 0.0:
-            continue
-        if float((p @ (R @ n)).min()) <= 0.0:
-            continue
-        out.append(PartialPose(R=R, t_over_d=t.ravel(), n_star=n))
-    if not out:
+        return [with_known_normal(Hn, prior)]
+    keep = []
+    for k in np.flatnonzero((desired_h @ N).min(axis=0) > 0.0).tolist():
+        if float((current_h @ (Rs[k] @ N[:, k])).min()) > 0.0:  # R n* = n, the normal in C
+            keep.append(k)
+    if len(keep) == 0:
         raise DegenerateInput(
             "no decomposition of the homography keeps the target in front of both cameras."
         )
-    return out
+    return [PartialPose(R=Rs[k], t_over_d=ts[k].ravel(), n_star=N[:, k]) for k in keep]
 
 
-def _with_known_normal(Hn: np.ndarray, n_star: np.ndarray) -> PartialPose:
+def with_known_normal(Hn: np.ndarray, n_star: np.ndarray) -> PartialPose:
     """(R, t/d*) from H = R + t n*ᵀ with n* given: R agrees with H on the plane ⟂ n*."""
+    n_star = np.asarray(n_star, dtype=float)
     a = np.cross(n_star, [1.0, 0.0, 0.0] if abs(n_star[0]) < 0.9 else [0.0, 1.0, 0.0])
     a /= np.linalg.norm(a)
     b = np.cross(n_star, a)
@@ -96,7 +117,7 @@ def _with_known_normal(Hn: np.ndarray, n_star: np.ndarray) -> PartialPose:
     u, _, vt = np.linalg.svd(M)
     R = u @ np.diag([1.0, 1.0, np.linalg.det(u @ vt)]) @ vt
     t = Hn @ n_star - R @ n_star
-    return PartialPose(R=R, t_over_d=t, n_star=np.array(n_star, dtype=float), pure_rotation=True)
+    return PartialPose(R=R, t_over_d=t, n_star=n_star, pure_rotation=True)
 
 
 def select_solution(
@@ -104,9 +125,10 @@ def select_solution(
 ) -> PartialPose:
     """The paper's choice: n* as co-linear as possible with the desired optical axis; once a
     run has chosen, the candidate whose n* is closest to the previous one (n* is constant)."""
+    if len(candidates) == 1:
+        return candidates[0]
     ref = _OPTICAL_AXIS if previous_normal is None else previous_normal
-    best = max(candidates, key=lambda c: float(c.n_star @ ref))
-    return best
+    return max(candidates, key=lambda c: float(c.n_star @ ref))
 
 
 def angle_between_deg(a: np.ndarray, b: np.ndarray) -> float:

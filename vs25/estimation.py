@@ -12,11 +12,13 @@ import numpy as np
 
 from vs25.decomposition import (
     PartialPose,
-    decompose_homography,
+    decompose_normalised,
+    homogeneous,
     normalise_homography,
     select_solution,
 )
-from vs25.homography import check_point_configuration, estimate_homography
+from vs25.errors import DegenerateInput
+from vs25.homography import PaperLinearSystem, check_point_configuration, estimate_homography
 from vs25.lie import log_so3
 
 
@@ -24,10 +26,10 @@ from vs25.lie import log_so3
 class Estimate:
     """What one image tells the controller.
 
-    H (3, 3): homography, middle singular value 1; singular_values (3,);
+    H (3, 3): homography scaled to σ2 = 1 with det H > 0; singular_values (3,) on that scale;
     pose: the chosen partial pose; candidates: every valid one;
     thetau (3,): θu of c*Rc (the rotation to bring to identity);
-    n (3,): the plane normal in C (eq. 9); r: d/d* (eq. 11).
+    n (3,): the plane normal in C (eq. 9); r: d/d* (eq. 11), which equals det H.
     """
 
     H: np.ndarray
@@ -47,21 +49,34 @@ class Estimate:
 
 
 class PartialPoseEstimator:
-    """Estimates H and the partial pose from current points against a fixed desired image."""
+    """Estimates H and the partial pose from current points against a fixed desired image.
+
+    The desired image is checked once (≥ 4 points, no duplicates, not collinear); the
+    current image is the projection of that board, so its degeneracy shows as a singular
+    H (a camera in the target plane), which normalise_homography reports.
+    """
 
     def __init__(self, desired_xy: np.ndarray, method: str = "linear") -> None:
         check_point_configuration(desired_xy, "desired image")
         self.desired_xy = np.array(desired_xy, dtype=float)
+        self._desired_h = homogeneous(self.desired_xy)
         self.method = method
+        self._linear = PaperLinearSystem(self.desired_xy) if method == "linear" else None
         self.previous_normal: np.ndarray | None = None
         self.forced_index: int | None = None  # the app may force a given candidate
 
     def estimate(self, current_xy: np.ndarray) -> Estimate:
         """Estimate for current_xy (n, 2) normalised points, same order as the desired."""
-        check_point_configuration(current_xy, "current image")
-        H = estimate_homography(current_xy, self.desired_xy, self.method, check=False)
+        if not np.isfinite(current_xy).all():
+            raise DegenerateInput("current image: some coordinates are NaN or infinite.")
+        if self._linear is not None:
+            H = self._linear.solve(current_xy)
+        else:
+            H = estimate_homography(current_xy, self.desired_xy, self.method, check=False)
         H, sv = normalise_homography(H)
-        candidates = decompose_homography(H, self.desired_xy, current_xy, self.previous_normal)
+        candidates = decompose_normalised(
+            H, sv, self._desired_h, homogeneous(current_xy), self.previous_normal
+        )
         if self.forced_index is not None and len(candidates) > 1:
             ordered = sorted(candidates, key=lambda c: -float(c.n_star[2]))
             pose = ordered[min(self.forced_index, len(ordered) - 1)]
@@ -71,7 +86,7 @@ class PartialPoseEstimator:
         n = pose.R @ pose.n_star
         r = 1.0 + float(n @ pose.t_over_d)
         return Estimate(
-            H=H if float(np.linalg.det(H)) > 0 else -H,
+            H=H if r > 0 else -H,
             singular_values=sv,
             pose=pose,
             candidates=tuple(candidates),

@@ -6,6 +6,9 @@ estimators: the paper's linear system (§4), a Hartley-normalised DLT, and OpenC
 
 from __future__ import annotations
 
+from functools import lru_cache
+from itertools import combinations
+
 import cv2
 import numpy as np
 
@@ -16,6 +19,8 @@ ESTIMATORS = ("linear", "dlt", "ransac")
 # A normalised-coordinate triangle whose area is below this (relative to the spread of the
 # points) is called degenerate: about 1e-6 of the image for a 640×480 camera at f = 800.
 _COLLINEAR_TOL = 1e-6
+# Up to this many points every quadruple is tried (C(12, 4) = 495); beyond, a greedy pick.
+_EXHAUSTIVE_MAX = 12
 
 
 def homography_from_pose(
@@ -26,53 +31,72 @@ def homography_from_pose(
 
 
 def check_point_configuration(points_xy: np.ndarray, name: str = "points") -> None:
-    """Raise DegenerateInput unless points_xy (n, 2) has n ≥ 4, no duplicates, and 4 in
-    general position (no three of them collinear) so that a homography is determined."""
+    """Raise DegenerateInput unless points_xy (n, 2) has n ≥ 4, no two points coincide,
+    and some 4 are in general position (no three collinear), so that H is determined."""
     n = len(points_xy)
     if n < 4:
         raise DegenerateInput(f"{name}: a homography needs at least 4 points, got {n}.")
-    if not np.all(np.isfinite(points_xy)):
+    if not np.isfinite(points_xy).all():
         raise DegenerateInput(f"{name}: some coordinates are NaN or infinite.")
     span = float(np.ptp(points_xy, axis=0).max())
     if span <= 0.0:
         raise DegenerateInput(f"{name}: all points coincide.")
-    d2 = ((points_xy[:, None, :] - points_xy[None, :, :]) ** 2).sum(-1)
-    d2[np.diag_indices(n)] = np.inf
+    pairs, triples, quads = _index_sets(n)
+    d = points_xy[pairs[:, 0]] - points_xy[pairs[:, 1]]
+    d2 = (d * d).sum(axis=1)
     if float(d2.min()) <= (1e-9 * span) ** 2:
-        i, j = np.unravel_index(int(np.argmin(d2)), d2.shape)
+        i, j = pairs[int(np.argmin(d2))]
         raise DegenerateInput(f"{name}: points {i} and {j} coincide.")
-    if not _has_general_quadruple(points_xy, _COLLINEAR_TOL * span * span):
+    a = points_xy[triples[:, 1]] - points_xy[triples[:, 0]]
+    b = points_xy[triples[:, 2]] - points_xy[triples[:, 0]]
+    area = np.abs(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
+    if quads is None:
+        general = _greedy_general_quadruple(points_xy, area, triples, _COLLINEAR_TOL * span**2)
+    else:
+        general = float(area[quads].min(axis=1).max()) > _COLLINEAR_TOL * span * span
+    if not general:
         raise DegenerateInput(
             f"{name}: no 4 of the {n} points are in general position "
-            "(three of every four are collinear), so the homography is undetermined."
+            "(the points are collinear, or three of every four are), "
+            "so the homography is undetermined."
         )
 
 
-def _has_general_quadruple(points_xy: np.ndarray, area_tol: float) -> bool:
-    """True if some 4 points have no 3 collinear (every triangle area above area_tol)."""
-    n = len(points_xy)
-    p = points_xy - points_xy.mean(axis=0)
-    # Greedy: two farthest points, then the one farthest from their line, then the point
-    # that keeps every triangle of the four largest. Exact for the small boards used here.
-    d2 = ((p[:, None, :] - p[None, :, :]) ** 2).sum(-1)
-    a, b = np.unravel_index(int(np.argmax(d2)), d2.shape)
+@lru_cache(maxsize=64)
+def _index_sets(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """Index arrays for point pairs (m, 2), triples (k, 3), and, for small n, every
+    quadruple's four triangles as rows into the triples (q, 4)."""
+    pairs = np.array(list(combinations(range(n), 2)), dtype=np.intp)
+    if n > _EXHAUSTIVE_MAX:
+        # Only the triangles through the two farthest-apart candidates are needed later.
+        return pairs, np.array(list(combinations(range(n), 3)), dtype=np.intp), None
+    triples = list(combinations(range(n), 3))
+    index = {t: i for i, t in enumerate(triples)}
+    quads = np.array(
+        [[index[t] for t in combinations(q, 3)] for q in combinations(range(n), 4)],
+        dtype=np.intp,
+    )
+    return pairs, np.array(triples, dtype=np.intp), quads
 
-    def area(i: np.ndarray | int, j: int, k: int) -> np.ndarray:
-        u = p[j] - p[i]
-        w = p[k] - p[i]
-        return 0.5 * np.abs(u[..., 0] * w[..., 1] - u[..., 1] * w[..., 0])
 
-    areas_ab = np.array([area(a, b, k) for k in range(n)])
-    c = int(np.argmax(areas_ab))
-    if areas_ab[c] <= area_tol:
+def _greedy_general_quadruple(
+    points_xy: np.ndarray, area: np.ndarray, triples: np.ndarray, tol: float
+) -> bool:
+    """For many points: the largest triangle plus the point keeping all four triangles
+    largest; a general quadruple exists if that one is."""
+    i, j, k = triples[int(np.argmax(area))]
+    if area.max() <= tol:
         return False
-    best = 0.0
-    for k in range(n):
-        if k in (a, b, c):
-            continue
-        m = min(areas_ab[k], area(a, c, k), area(b, c, k))
-        best = max(best, float(m))
-    return best > area_tol
+    p = points_xy
+
+    def tri(a: int, b: int, c: np.ndarray) -> np.ndarray:
+        u = p[b] - p[a]
+        w = p[c] - p[a]
+        return np.abs(u[0] * w[:, 1] - u[1] * w[:, 0])
+
+    others = np.setdiff1d(np.arange(len(p)), [i, j, k])
+    m = np.minimum(np.minimum(tri(i, j, others), tri(i, k, others)), tri(j, k, others))
+    return float(m.max()) > tol
 
 
 def _homogeneous(points_xy: np.ndarray) -> np.ndarray:
@@ -81,27 +105,42 @@ def _homogeneous(points_xy: np.ndarray) -> np.ndarray:
     return out
 
 
-def estimate_linear(current_xy: np.ndarray, desired_xy: np.ndarray) -> np.ndarray:
-    """The paper's method (§4): solve α_j p_j = H p*_j, α_0 = 1, for the 9 entries of H and
-    the n − 1 unknown α_j in the least-squares sense (3n equations, n + 8 unknowns).
+class PaperLinearSystem:
+    """The paper's method (§4) for a fixed desired image: α_j p_j = H p*_j with α_0 = 1,
+    3n equations in the 9 entries of H and the n − 1 unknown α_j, least squares (QR).
 
-    Returns H (3, 3) scaled so that α_0 = 1.
+    The p* blocks of the matrix are built once; each image only fills in its −p_j column.
     """
-    n = len(current_xy)
-    p = _homogeneous(current_xy)
-    ps = _homogeneous(desired_xy)
-    A = np.zeros((3 * n, n + 8))
-    A[0::3, 0:3] = ps
-    A[1::3, 3:6] = ps
-    A[2::3, 6:9] = ps
-    rows = np.arange(3, 3 * n)
-    A[rows, 8 + rows // 3] = -p[1:].ravel()
-    b = np.zeros((3 * n, 1))
-    b[0:3, 0] = p[0]
-    ok, x = cv2.solve(A, b, flags=cv2.DECOMP_QR)
-    if not ok:
-        raise DegenerateInput("the paper's linear system for H is rank deficient.")
-    return x[:9, 0].reshape(3, 3)
+
+    def __init__(self, desired_xy: np.ndarray) -> None:
+        n = len(desired_xy)
+        ps = _homogeneous(desired_xy)
+        A = np.zeros((3 * n, n + 8))
+        A[0::3, 0:3] = ps
+        A[1::3, 3:6] = ps
+        A[2::3, 6:9] = ps
+        self._A = A
+        self._rows = np.arange(3, 3 * n)
+        self._cols = 8 + self._rows // 3
+        self._b = np.zeros((3 * n, 1))
+        self._b[2, 0] = 1.0
+        self._minus_p = -np.ones((n - 1, 3))  # −p_j for j ≥ 1, refilled per image
+
+    def solve(self, current_xy: np.ndarray) -> np.ndarray:
+        """H (3, 3), scaled so that α_0 = 1, for current_xy (n, 2)."""
+        self._minus_p[:, :2] = current_xy[1:]
+        self._minus_p[:, :2] *= -1.0
+        self._A[self._rows, self._cols] = self._minus_p.ravel()
+        self._b[0:2, 0] = current_xy[0]
+        ok, x = cv2.solve(self._A, self._b, flags=cv2.DECOMP_QR)
+        if not ok:
+            raise DegenerateInput("the paper's linear system for H is rank deficient.")
+        return x[:9, 0].reshape(3, 3)
+
+
+def estimate_linear(current_xy: np.ndarray, desired_xy: np.ndarray) -> np.ndarray:
+    """H (3, 3) by the paper's linear method (§4), scaled so that α_0 = 1."""
+    return PaperLinearSystem(desired_xy).solve(current_xy)
 
 
 def _hartley(points_xy: np.ndarray) -> np.ndarray:

@@ -32,22 +32,23 @@ def exp_so3(thetau: np.ndarray) -> np.ndarray:
 
 def log_so3(R: np.ndarray) -> np.ndarray:
     """θu (3,) of the rotation matrix R, θ in [0, π]; exact near 0 and near π."""
-    c = (R[0, 0] + R[1, 1] + R[2, 2] - 1.0) * 0.5
-    c = min(1.0, max(-1.0, c))
-    s_vec = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]]) * 0.5
-    s = math.sqrt(float(s_vec @ s_vec))
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
+    c = min(1.0, max(-1.0, (r00 + r11 + r22 - 1.0) * 0.5))
+    sx, sy, sz = (r21 - r12) * 0.5, (r02 - r20) * 0.5, (r10 - r01) * 0.5
+    s = math.sqrt(sx * sx + sy * sy + sz * sz)
     theta = math.atan2(s, c)
     if theta < 1e-8:
-        return s_vec  # first order: R ≈ I + [θu]×
+        return np.array([sx, sy, sz])  # first order: R ≈ I + [θu]×
     if theta < math.pi - 1e-4:
-        return s_vec * (theta / s)
+        k = theta / s
+        return np.array([sx * k, sy * k, sz * k])
     # Near π the antisymmetric part vanishes: read the axis off the symmetric part
-    # R + Rᵀ = 2 I cos θ + 2 (1 − cos θ) u uᵀ, then fix its sign with s_vec.
+    # R + Rᵀ = 2 I cos θ + 2 (1 − cos θ) u uᵀ, then fix its sign with the antisymmetric one.
     B = (R + R.T) * 0.5 - c * np.eye(3)
     i = int(np.argmax(np.diag(B)))
     u = B[:, i] / math.sqrt(max(B[i, i], 1e-300))
     u /= np.linalg.norm(u)
-    if float(u @ s_vec) < 0.0:
+    if float(u @ np.array([sx, sy, sz])) < 0.0:
         u = -u
     return u * theta
 
@@ -55,17 +56,18 @@ def log_so3(R: np.ndarray) -> np.ndarray:
 def thetau_jacobian(thetau: np.ndarray) -> np.ndarray:
     """L_ω (3, 3) with d(θu)/dt = L_ω Ω, for θu of c*Rc and Ω the camera's rate in C.
 
-    L_ω = I − θ/2 [u]× + (1 − sinc θ / sinc²(θ/2)) [u]×² (Malis et al. 1999); L_ω u = u,
-    which is why the law Ω = −λ θu decreases θu exactly exponentially.
+    L_ω = I + θ/2 [u]× + (1 − sinc θ / sinc²(θ/2)) [u]×², the inverse right Jacobian of
+    SO(3) (Malis et al. 1999 print it with −θ/2 for θu of cRc*). L_ω u = u, which is why
+    the law Ω = −λ θu decreases θu exactly exponentially.
     """
     theta = float(np.linalg.norm(thetau))
     if theta < 1e-9:
-        return np.eye(3) - 0.5 * skew(thetau)
+        return np.eye(3) + 0.5 * skew(thetau)
     u = thetau / theta
     k = skew(u)
     sinc = math.sin(theta) / theta
     sinc_half = math.sin(theta / 2) / (theta / 2)
-    return np.eye(3) - 0.5 * theta * k + (1.0 - sinc / sinc_half**2) * (k @ k)
+    return np.eye(3) + 0.5 * theta * k + (1.0 - sinc / sinc_half**2) * (k @ k)
 
 
 def exp_se3(twist: np.ndarray) -> np.ndarray:

@@ -77,8 +77,8 @@ PRESETS: dict[str, dict[str, Any]] = {
         "calibration_error": {"focal_percent": 20.0, "principal_offset_px": [20.0, 20.0]},
     },
     "rotation-180": {
-        "description": "A half turn about the optical axis: IBVS retreats to infinity, "
-        "2½-D simply turns.",
+        "description": "A half turn about the optical axis: IBVS lunges forward with "
+        "L(s*)⁺, retreats to infinity with L(s)⁺, is singular with their mean; 2½-D turns.",
         "initial_pose_in_desired": {"translation": [0, 0, 0], "thetau_deg": [0, 0, 180.0]},
     },
     "large-translation": {

@@ -67,7 +67,8 @@ class Step:
 
     pose (4, 4): oMc when taken; points_px (n, 2): measured pixels; visible (n,);
     errors_px (n, 2): points_px − desired_px; twist (6,): computed from it (zero on the
-    last image); estimate: the 2½-D partial pose, None when it could not be computed.
+    last image); estimate: the 2½-D partial pose, None when it could not be computed;
+    law_error: the law's task error (2½-D: x − x*, y − y*, r − 1, θu); q: an arm's joints.
     """
 
     k: int
@@ -79,17 +80,27 @@ class Step:
     max_error_px: float
     twist: np.ndarray
     estimate: Estimate | None
+    law_error: np.ndarray | None = None
     q: np.ndarray | None = None
 
 
 class Simulation:
     """One run of a scenario, advanced image by image with `step()`."""
 
-    def __init__(self, scenario: Scenario, carrier: CameraCarrier | None = None) -> None:
+    def __init__(
+        self,
+        scenario: Scenario,
+        carrier: CameraCarrier | None = None,
+        field_of_view: bool = True,
+    ) -> None:
+        """field_of_view=False lets points outside the image rectangle count as seen (only
+        points behind the camera are lost): for studying the law apart from the border."""
         self.scenario = scenario
         self.carrier = carrier if carrier is not None else FreeFlyingCamera(scenario.initial_pose)
         self.rng = np.random.default_rng(scenario.seed)
+        self.field_of_view = True  # the taught image is always seen whole
         self.desired_px = self._measure(scenario.desired_pose)[0]
+        self.field_of_view = field_of_view
         self.controller = make_controller(scenario, self.desired_px)
         # Other laws do not estimate H; a monitor does, so θu and r can be shown for all.
         self._monitor = (
@@ -112,7 +123,9 @@ class Simulation:
     def _measure(self, oMc: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         proj = project(self.scenario.camera, oMc, self.scenario.target_points)
         px = add_pixel_noise(proj.pixels_px, self.scenario.noise_px, self.rng)
-        visible = (proj.depths > 0.0) & self.scenario.camera.inside(px)
+        visible = proj.depths > 0.0
+        if self.field_of_view:
+            visible &= self.scenario.camera.inside(px)
         return px, visible, proj.depths
 
     def _finish(self, status: str, message: str) -> None:
@@ -154,7 +167,8 @@ class Simulation:
         if not self.finished and k + 1 >= s.max_iterations:
             self._finish("max_iterations", f"{s.max_iterations} images without converging.")
         q = getattr(self.carrier, "q", None)  # an arm's joints, when the carrier has them
-        record = Step(k, k * s.dt, oMc, px, visible, errors, max_err, twist, estimate, q)
+        law_error = None if out is None else out.error
+        record = Step(k, k * s.dt, oMc, px, visible, errors, max_err, twist, estimate, law_error, q)
         self.steps.append(record)
         if not self.finished:
             try:

@@ -1,0 +1,455 @@
+"""One browser tab's lab: its controls, scene, plots and simulation, and the thread that
+runs them.
+
+GUI callbacks (viser's thread pool) only queue a command or raise a flag; the session's
+own thread applies them, steps the simulation at the chosen rate (dt and speed) and
+redraws the image, scene, plots and status at `frame_rate` Hz. Every failure becomes the
+status line; the loop never dies.
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+import time
+from collections.abc import Callable
+from contextlib import AbstractContextManager, nullcontext
+from dataclasses import dataclass
+from typing import Any
+
+import cv2
+import numpy as np
+import viser
+
+from app.cli import make_carrier
+from app.controls import Controls, make_controls
+from app.image_pane import Board, ImageLayers, draw_virtual_image
+from app.plots import LabPlots, PlotHistory
+from app.scene import FREE_CAMERA_wMo, LabScene
+from app.settings import (
+    FREE_CAMERA,
+    Settings,
+    calibration_summary,
+    preset_scenario,
+    scenario_from_settings,
+    settings_from_scenario,
+)
+from vs25.camera import project
+from vs25.presets import PRESETS
+from vs25.scenario import Scenario
+from vs25.simulation import STATUS_WORDS, Simulation, Step
+
+log = logging.getLogger(__name__)
+
+# Statuses of the lab itself, beside the simulation's STATUS_WORDS.
+LAB_STATUS_WORDS = {
+    "ready": "at the initial pose; press Run or Step",
+    "running": "the loop is running",
+    "paused": "paused; Run goes on, Step processes one image",
+    "invalid": "a control's value is out of range or puts the board outside the image",
+    "unreachable": STATUS_WORDS["unreachable"],
+    "error": "an unexpected error stopped the run (the lab carries on)",
+}
+ERROR_WORDS = frozenset(
+    {"invalid", "unreachable", "error", "features_left_image", "diverged", "singular"}
+    | {"estimation_failed", "joint_limit", "max_iterations"}
+)
+MAX_STEPS_PER_FRAME = 200  # a frame never processes more images than this
+STEP_TIME_BUDGET_S = 0.02  # ... nor spends longer than this stepping
+FRUSTUM_IMAGE_SIZE = (320, 240)  # the image on the 3-D frustum (the GUI pane gets 640×480)
+
+
+@dataclass(frozen=True)
+class LabConfig:
+    """What the command line fixes for every tab."""
+
+    scenario: str = "paper"  # the preset (or scenario file) a new tab starts with
+    robot: str | None = None  # the arm a new tab starts with (None: free-flying camera)
+    light_meshes: bool = False  # collision meshes instead of the visual ones
+    frame_rate: float = 30.0  # display updates per second [Hz]
+
+
+@dataclass(frozen=True)
+class StatusLine:
+    """What the status line says."""
+
+    word: str
+    iteration: int
+    t: float
+    max_error_px: float
+    message: str
+
+    def markdown(self) -> str:
+        err = "–" if not np.isfinite(self.max_error_px) else f"{self.max_error_px:.2f} px"
+        colour = "red" if self.word in ERROR_WORDS else "green" if self.word == "converged" else ""
+        word = f"<span style='color:{colour}'>{self.word}</span>" if colour else self.word
+        head = f"**{word}** · image {self.iteration} · t = {self.t:.2f} s · max error {err}"
+        return head + (f"  \n{self.message}" if self.message else "")
+
+
+class Session:
+    """The lab of one client: build it with the client's gui/scene; `close()` stops it."""
+
+    def __init__(
+        self,
+        gui: viser.GuiApi,
+        scene: viser.SceneApi,
+        config: LabConfig,
+        atomic: Callable[[], AbstractContextManager] | None = None,
+        name: str = "lab",
+    ) -> None:
+        self.config = config
+        self.name = name
+        self._atomic = atomic or nullcontext
+        self._commands: queue.SimpleQueue[tuple[str, Any]] = queue.SimpleQueue()
+        self._settings_changed = threading.Event()
+        self._stop = threading.Event()
+        self.lock = threading.Lock()  # guards the simulation state below
+        self.frames = 0  # display updates pushed
+        self.frame_times_s: list[float] = []  # duration of the last frames' work (≤ 200 kept)
+
+        carrier = FREE_CAMERA if config.robot is None else config.robot
+        self.preset = config.scenario
+        self.base: Scenario = preset_scenario(config.scenario, carrier)
+        self.settings: Settings = settings_from_scenario(self.base, self.preset)
+        self.last_valid: Settings = self.settings
+        self.scenario: Scenario | None = None
+        self.sim: Simulation | None = None
+        self.history = PlotHistory(len(self.base.target_points), self.base.reference_point)
+        self.running = False
+        self.status = StatusLine("ready", 0, 0.0, float("nan"), "")
+        self._budget_s = 0.0
+        self._last_tick = time.perf_counter()
+        self._view_dirty = True
+        self._mesh_kind = "collision" if config.light_meshes else "visual"
+        self._mesh_note = ""
+
+        presets = list(PRESETS)
+        if self.preset not in presets:
+            presets.insert(0, self.preset)
+        from robots import ARM_NAMES  # Pinocchio is imported once per process anyway
+
+        carriers = [FREE_CAMERA, *ARM_NAMES]
+        blank = np.zeros((self.base.camera.height, self.base.camera.width, 3), np.uint8)
+        self.gui = gui
+        self.scene = LabScene(scene)
+        self.controls: Controls = make_controls(gui, presets, carriers, self.settings, blank)
+        self.panel = gui.add_panel()
+        self._plots_tab = self.panel.add_tab("Plots", viser.Icon.CHART_LINE)
+        with self._plots_tab:
+            self.plots = LabPlots(gui, len(self.base.target_points))
+        self.panel.dock_right()
+        self._wire()
+        self._rebuild()
+        self._thread = threading.Thread(target=self._loop, name=f"vs25-{name}", daemon=True)
+        self._thread.start()
+
+    # -- GUI callbacks: they only queue work ------------------------------------------
+    def _wire(self) -> None:
+        c = self.controls
+
+        @c.buttons.on_click
+        def _(event: viser.GuiEvent) -> None:
+            self._commands.put((str(event.target.value).lower(), None))
+
+        @c.preset.on_update
+        def _(event: viser.GuiEvent) -> None:
+            if event.client is not None:
+                self._commands.put(("preset", str(c.preset.value)))
+
+        for handle in c.setting_handles():
+            handle.on_update(lambda _event: self._settings_changed.set())
+
+        @c.show_arm.on_update
+        @c.show_trajectory.on_update
+        def _(_event: viser.GuiEvent) -> None:
+            self._view_dirty = True
+
+    def command(self, name: str, arg: Any = None) -> None:
+        """Queue a command: run, pause, step, reset, preset (arg: its name)."""
+        self._commands.put((name, arg))
+
+    # -- the loop -----------------------------------------------------------------------
+    def _loop(self) -> None:
+        period = 1.0 / self.config.frame_rate
+        while not self._stop.is_set():
+            start = time.perf_counter()
+            try:
+                self.tick()
+            except Exception as exc:  # the loop carries on whatever happens
+                log.exception("lab %s: frame failed", self.name)
+                with self.lock:
+                    self._fail("error", f"{type(exc).__name__}: {exc}")
+            spent = time.perf_counter() - start
+            self._stop.wait(max(0.0, period - spent))
+
+    def tick(self) -> None:
+        """One frame: apply the queued commands and changes, step, redraw."""
+        start = time.perf_counter()
+        with self.lock:
+            self._apply_commands()
+            if self._settings_changed.is_set():
+                self._settings_changed.clear()
+                self._rebuild()
+            stepped = self._advance(start)
+            changed = stepped or self._view_dirty
+            self._view_dirty = False
+            if changed:
+                frame = self._frame_data()
+        if changed:
+            self._push(frame)
+            self.frames += 1
+            self.frame_times_s = [*self.frame_times_s[-199:], time.perf_counter() - start]
+
+    def _apply_commands(self) -> None:
+        while True:
+            try:
+                name, arg = self._commands.get_nowait()
+            except queue.Empty:
+                return
+            if name == "preset":
+                self._load_preset(arg)
+            elif name == "reset":
+                self._reset()
+            elif name == "run":
+                if self.sim is not None and self.sim.finished:
+                    self._rebuild()
+                if self.sim is not None:
+                    self.running = True
+                    self._last_tick = time.perf_counter()
+                    self._budget_s = 0.0
+            elif name == "pause":
+                self.running = False
+            elif name == "step":
+                self.running = False
+                if self.sim is not None and self.sim.finished:
+                    self._rebuild()
+                self._step_once()
+            self._view_dirty = True
+            self._update_status()
+
+    def _load_preset(self, name: str) -> None:
+        carrier = str(self.controls.carrier.value)
+        try:
+            base = preset_scenario(name, carrier)
+        except ValueError as exc:
+            self._fail("invalid", str(exc))
+            return
+        self.preset = name
+        self.base = base
+        self.controls.write(settings_from_scenario(base, name))
+        self.controls.description.content = f"*{base.description}*" if base.description else ""
+        self._settings_changed.clear()
+        self._rebuild()
+
+    def _reset(self) -> None:
+        """Back to the initial pose; with invalid settings, to the last ones that worked."""
+        self._rebuild()
+        if self.sim is None and self.last_valid is not None:
+            self.controls.write(self.last_valid)
+            self._settings_changed.clear()
+            self._rebuild()
+
+    def _rebuild(self) -> None:
+        """A fresh simulation from the controls' values (stops a run)."""
+        self.running = False
+        st = self.controls.read()
+        self.settings = st
+        self.sim = None
+        try:
+            if (self.base.robot or FREE_CAMERA) != st.carrier:
+                self.base = preset_scenario(self.preset, st.carrier)
+            scenario = scenario_from_settings(self.base, st)
+            sim = Simulation(scenario, make_carrier(scenario))
+        except ValueError as exc:
+            word = getattr(exc, "status", "invalid")
+            self._fail(word if word in LAB_STATUS_WORDS else "invalid", str(exc))
+            return
+        self.scenario = scenario
+        self.sim = sim
+        self.last_valid = st
+        n = len(scenario.target_points)
+        self.history = PlotHistory(n, scenario.reference_point)
+        if n != self.plots.n_points:
+            for h in self.plots.handles.values():
+                h.remove()
+            with self._plots_tab:
+                self.plots = LabPlots(self.gui, n)
+        self._set_task(scenario, sim)
+        self.controls.calibration.content = calibration_summary(scenario)
+        self.status = StatusLine("ready", 0, 0.0, float("nan"), "")
+        self._view_dirty = True
+
+    def _set_task(self, scenario: Scenario, sim: Simulation) -> None:
+        carrier = sim.carrier
+        wMo = getattr(carrier, "wMo", None)
+        wMo = FREE_CAMERA_wMo if wMo is None else np.asarray(wMo)
+        self.board = Board.around(scenario.target_points)
+        self.scene.set_task(
+            wMo, self.board, scenario.camera, scenario.desired_pose, scenario.robot is not None
+        )
+        if scenario.robot is None:
+            self.scene.set_arm(None, None)
+            return
+        key = f"{scenario.robot}:{self._mesh_kind}"
+        if key != self.scene.arm_key:
+            try:
+                self.scene.set_arm(key, self._arm_geometry(carrier))
+            except (ImportError, ValueError, OSError) as exc:
+                if self._mesh_kind == "collision":
+                    raise
+                self._mesh_kind = "collision"  # e.g. .dae visual meshes need pycollada
+                self._mesh_note = f"visual meshes unavailable ({exc}); showing collision meshes"
+                log.warning("lab %s: %s", self.name, self._mesh_note)
+                self.scene.set_arm(f"{scenario.robot}:collision", self._arm_geometry(carrier))
+
+    def _arm_geometry(self, carrier: Any) -> list:
+        from robots.geometry import geometry_placements
+
+        return geometry_placements(carrier.arm, carrier.q, self._mesh_kind)
+
+    def _fail(self, word: str, message: str) -> None:
+        self.running = False
+        k = len(self.sim.steps) if self.sim is not None else 0
+        self.status = StatusLine(word, k, k * self.settings.dt, float("nan"), message)
+        self._view_dirty = True
+
+    # -- stepping -----------------------------------------------------------------------
+    def _step_once(self) -> bool:
+        if self.sim is None or self.sim.finished:
+            return False
+        try:
+            step = self.sim.step()
+        except Exception as exc:  # a carrier or estimator failing in an unforeseen way
+            log.exception("lab %s: step failed", self.name)
+            self.sim.status = "error"
+            self.sim.message = f"{type(exc).__name__}: {exc}"
+            return False
+        if step is not None:
+            self.history.append(step)
+        return step is not None
+
+    def _advance(self, now: float) -> bool:
+        """Step as many images as real time × speed allows since the last frame."""
+        elapsed = now - self._last_tick
+        self._last_tick = now
+        if not self.running or self.sim is None:
+            self._budget_s = 0.0
+            return False
+        dt = self.sim.scenario.dt
+        speed = float(self.controls.speed.value)
+        self._budget_s = min(self._budget_s + elapsed * speed, MAX_STEPS_PER_FRAME * dt)
+        stepped = False
+        n = 0
+        # The first image of a run is processed at once (k = 0 needs no waiting).
+        while (self._budget_s >= dt or not self.sim.steps) and n < MAX_STEPS_PER_FRAME:
+            if not self._step_once():
+                break
+            stepped = True
+            n += 1
+            self._budget_s = max(0.0, self._budget_s - dt)
+            if time.perf_counter() - now > STEP_TIME_BUDGET_S:
+                break
+        if self.sim.finished:
+            self.running = False
+        self._update_status()
+        return stepped or self.sim.finished
+
+    def _update_status(self) -> None:
+        sim = self.sim
+        if sim is None:
+            return
+        last: Step | None = sim.steps[-1] if sim.steps else None
+        k = len(sim.steps)
+        err = last.max_error_px if last is not None else float("nan")
+        t = last.t if last is not None else 0.0
+        if sim.finished:
+            word, msg = sim.status or "error", sim.message
+        elif self.running:
+            word, msg = "running", ""
+        else:
+            word, msg = ("paused" if k else "ready"), ""
+        if self._mesh_note and not msg:
+            msg = self._mesh_note
+        self.status = StatusLine(word, k, t, err, msg)
+
+    # -- drawing ------------------------------------------------------------------------
+    def _frame_data(self) -> dict[str, Any] | None:
+        """Everything the frame shows, read under the lock (arrays are copies)."""
+        sim = self.sim
+        out: dict[str, Any] = {
+            "status": self.status,
+            "show_arm": bool(self.controls.show_arm.value),
+            "show_trajectory": bool(self.controls.show_trajectory.value),
+        }
+        if sim is None:
+            return out
+        s = sim.scenario
+        if sim.steps:
+            last = sim.steps[-1]
+            pose, measured, q = last.pose, last.points_px, last.q
+        else:
+            pose = sim.carrier.camera_pose()
+            measured = project(s.camera, pose, s.target_points).pixels_px
+            q = getattr(sim.carrier, "q", None)
+        out.update(
+            scenario=s,
+            pose=pose,
+            measured=measured,
+            desired=sim.desired_px,
+            trails=np.array([st.points_px for st in sim.steps]) if sim.steps else None,
+            centres=np.array([st.pose[:3, 3] for st in sim.steps] + [pose[:3, 3]]),
+            history=self.history,
+            arm=self._arm_geometry(sim.carrier) if s.robot is not None and q is not None else None,
+        )
+        return out
+
+    def _push(self, frame: dict[str, Any]) -> None:
+        """Send one frame to the client (outside the simulation lock)."""
+        status: StatusLine = frame["status"]
+        c = self.controls
+        with self._atomic():
+            c.status.content = status.markdown()
+            self.scene.set_arm_visible(frame["show_arm"])
+            self.scene.set_trajectory_visible(frame["show_trajectory"])
+            if "scenario" not in frame:
+                return
+            s: Scenario = frame["scenario"]
+            caption = f"k = {status.iteration}  {status.word}"
+            img = draw_virtual_image(
+                s.camera,
+                frame["pose"],
+                self.board,
+                ImageLayers(
+                    desired_px=frame["desired"],
+                    trails_px=frame["trails"],
+                    measured_px=frame["measured"],
+                    reference_point=s.reference_point,
+                    caption=caption,
+                ),
+            )
+            c.image.image = img
+            small = cv2.resize(img, FRUSTUM_IMAGE_SIZE, interpolation=cv2.INTER_AREA)
+            self.scene.update_camera(frame["pose"], s.camera, small)
+            self.scene.update_trajectory(frame["centres"])
+            if frame["arm"] is not None:
+                self.scene.update_arm(frame["arm"])
+            self.plots.update(frame["history"])
+
+    # -- lifetime -----------------------------------------------------------------------
+    def close(self) -> None:
+        """Stop the thread (the client's GUI and scene go with the client)."""
+        self._stop.set()
+        if threading.current_thread() is not self._thread:
+            self._thread.join(timeout=2.0)
+
+    # -- for tests and benchmarks -------------------------------------------------------
+    def wait_for(self, predicate: Callable[[Session], bool], timeout: float = 10.0) -> bool:
+        """Poll predicate(self) every 20 ms until true or timeout; returns the last value."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if predicate(self):
+                return True
+            time.sleep(0.02)
+        return predicate(self)
