@@ -167,7 +167,7 @@ BAD = [
 
 @pytest.mark.parametrize(("args", "message"), BAD)
 def test_bad_input_is_one_line_exit_2(capsys, args, message) -> None:
-    code, out, err = run_cli(capsys, "run", *args)
+    code, _out, err = run_cli(capsys, "run", *args)
     assert code == 2
     assert message in err
     assert err.count("\n") == 1 and "Traceback" not in err

@@ -38,7 +38,7 @@ def test_one_candidate_is_the_true_pose_and_all_come_from_opencv(paper) -> None:
             for c in cands
         ]
         assert min(errs) < 1e-9
-        _, Rs, ts, ns = cv2.decomposeHomographyMat(H / np.linalg.svd(H)[1][1], np.eye(3))
+        _, Rs, _ts, ns = cv2.decomposeHomographyMat(H / np.linalg.svd(H)[1][1], np.eye(3))
         for c in cands:  # each is one of OpenCV's four, and rebuilds H
             assert any(
                 np.allclose(c.R, Ro) and np.allclose(c.n_star, no.ravel())

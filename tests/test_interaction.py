@@ -83,7 +83,7 @@ def test_25d_interaction_matrix(paper, log_depth: bool) -> None:
 
 def test_mv_inverse_closed_form(paper) -> None:
     for oMc in poses(paper):
-        xy, _, n, d = geometry(paper, oMc)
+        xy, _, n, _d = geometry(paper, oMc)
         x, y = xy[0]
         gamma = (n @ [x, y, 1.0]) / 1.3
         assert np.allclose(m_v_inverse(x, y, gamma, n), np.linalg.inv(m_v(x, y, gamma, n)))

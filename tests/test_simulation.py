@@ -4,6 +4,7 @@ calibration robustness, determinism, and 200 random starts in the half space."""
 from __future__ import annotations
 
 import collections
+import itertools
 
 import numpy as np
 import pytest
@@ -97,7 +98,7 @@ def test_rotation_180_defeats_every_ibvs_variant() -> None:
     current = run(load_scenario("rotation-180", {"law": "ibvs", "ibvs_matrix": "current"}))
     assert current.status == "diverged"
     z = [abs(st.pose[2, 3]) for st in current.steps]
-    assert all(b > a for a, b in zip(z, z[1:], strict=False))  # backing off all the way
+    assert all(b > a for a, b in itertools.pairwise(z))  # backing off all the way
     mean = run(load_scenario("rotation-180", {"law": "ibvs", "ibvs_matrix": "mean"}))
     assert mean.status == "singular"
     turn = run(load_scenario("rotation-180"))

@@ -166,7 +166,7 @@ class Simulation:
                 twist = out.twist
         if not self.finished and k + 1 >= s.max_iterations:
             self._finish("max_iterations", f"{s.max_iterations} images without converging.")
-        q = getattr(self.carrier, "q", None)  # an arm's joints, when the carrier has them
+        q = getattr(self.carrier, "joint_angles", None)  # an arm's joint angles, if any
         law_error = None if out is None else out.error
         record = Step(k, k * s.dt, oMc, px, visible, errors, max_err, twist, estimate, law_error, q)
         self.steps.append(record)
