@@ -48,6 +48,38 @@ def run_scenario(scenario: Scenario) -> RunResult:
     return Simulation(scenario, make_carrier(scenario)).run()
 
 
+def failed_start(scenario: Scenario, status: str, message: str) -> dict:
+    """The run contract's JSON for a run that ended before its first image."""
+    return {
+        "scenario": scenario.to_dict(),
+        "result": {
+            "status": status,
+            "iterations": 0,
+            "final_max_error_px": None,
+            "message": message,
+        },
+        "first_estimate": None,
+        "log": {
+            key: []
+            for key in (
+                "pose",
+                "v",
+                "omega",
+                "thetau_deg",
+                "r",
+                "ref_error_px",
+                "max_error_px",
+                "points_px",
+            )
+        },
+    }
+
+
+def _write(path: Path, data: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(data), encoding="utf-8")
+
+
 def _build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="vs25", description="2½-D visual servoing (Malis, Chaumette & Boudet 1998), headless."
@@ -82,12 +114,20 @@ def main(argv: list[str] | None = None) -> int:
         if args.robot:
             overrides["robot"] = args.robot
         scenario = load_scenario(args.scenario, overrides)
-        result = run_scenario(scenario)
+        try:
+            result = run_scenario(scenario)
+        except ValueError as exc:
+            # A run that cannot start (e.g. status `unreachable`) still leaves its record.
+            status = getattr(exc, "status", None)
+            if status is not None and args.out is not None:
+                _write(args.out, failed_start(scenario, status, str(exc)))
+            raise
         if args.out is not None:
-            args.out.parent.mkdir(parents=True, exist_ok=True)
-            args.out.write_text(json.dumps(result.to_json_dict()), encoding="utf-8")
+            _write(args.out, result.to_json_dict())
     except (ValueError, OSError) as exc:
-        print(f"vs25: error: {exc}", file=sys.stderr)
+        status = getattr(exc, "status", None)
+        prefix = f"{status}: " if status else ""
+        print(f"vs25: error: {prefix}{exc}", file=sys.stderr)
         return 2
     print(result.summary())
     return 0
