@@ -133,7 +133,9 @@ def make_controls(
     gui: viser.GuiApi, presets: list[str], carriers: list[str], st: Settings, image: np.ndarray
 ) -> Controls:
     """Build the control panel in `gui` (a client's), showing st's values."""
-    image_handle = gui.add_image(image, label="virtual camera image", format="jpeg", jpeg_quality=85)
+    image_handle = gui.add_image(
+        image, label="virtual camera image", format="jpeg", jpeg_quality=85
+    )
     status = gui.add_markdown("**ready**")
     buttons = gui.add_button_group("Run", ("Run", "Pause", "Step", "Reset"))
     with gui.add_folder("Scenario"):

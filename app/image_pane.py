@@ -172,7 +172,7 @@ def draw_overlays(
             if len(path) >= 2:
                 cv2.polylines(img, [_fixed(path)], False, point_color(j), 2, cv2.LINE_AA, _SHIFT)
     if layers.desired_px is not None:
-        for j, p in enumerate(np.asarray(layers.desired_px, dtype=float)):
+        for p in np.asarray(layers.desired_px, dtype=float):
             _cross(img, p, DESIRED_COLOR)
     ref = layers.reference_point
     if layers.measured_px is not None:
@@ -194,7 +194,13 @@ def draw_overlays(
     cv2.rectangle(img, (0, 0), (w - 1, h - 1), BORDER_COLOR, 2)
     if layers.caption:
         cv2.putText(
-            img, layers.caption, (10, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (255, 255, 255), 1,
+            img,
+            layers.caption,
+            (10, 22),
+            cv2.FONT_HERSHEY_SIMPLEX,
+            0.55,
+            (255, 255, 255),
+            1,
             cv2.LINE_AA,
         )
     return img

@@ -45,9 +45,8 @@ class LabServer:
 
     def _connect(self, client: viser.ClientHandle) -> None:
         try:
-            session = Session(
-                client.gui, client.scene, self.config, client.atomic, name=f"client{client.client_id}"
-            )
+            name = f"client{client.client_id}"
+            session = Session(client.gui, client.scene, self.config, client.atomic, name=name)
         except Exception:  # a tab that cannot be built must not take the server down
             log.exception("could not build the lab for client %s", client.client_id)
             client.gui.add_markdown("**error**: the lab could not start; see the server log.")

@@ -56,8 +56,23 @@ class PlotHistory:
         self.v_cm_s.append(np.asarray(step.twist[:3], dtype=float) * 100.0)
         self.omega_deg_s.append(np.degrees(np.asarray(step.twist[3:], dtype=float)))
 
+    def widths(self) -> dict[str, int]:
+        """Number of curves of each plot."""
+        n = self.n_points
+        return {"thetau": 3, "r": 1, "ref_error": 2, "point_error": n, "v": 3, "omega": 3}
+
     def arrays(self) -> dict[str, tuple[np.ndarray, ...]]:
-        """Each plot's uPlot data: (x, y1, y2, ...), 1-D float arrays of equal length."""
+        """Each plot's uPlot data: (x, y1, y2, ...), 1-D float arrays of equal length.
+
+        An empty history gives x = (0, 1) and NaN curves: viser's uPlot chart stays blank
+        for good when it is created or updated with zero-length arrays.
+        """
+        if not self.k:
+            x = np.array([0.0, 1.0])
+            return {
+                name: (x, *(np.full(2, np.nan) for _ in range(width)))
+                for name, width in self.widths().items()
+            }
         x = np.asarray(self.k, dtype=float)
 
         def cols(rows: list[np.ndarray], width: int) -> tuple[np.ndarray, ...]:
@@ -131,4 +146,3 @@ class LabPlots:
         self.shown = len(history)
         self._history = history
         return True
-

@@ -129,16 +129,8 @@ class LabScene:
                 )
             )
         table_h = float(self.wMo[2, 3]) - 0.0005
-        if table_h > 0.02:
-            c = self.wMo[:3, :3] @ np.array([*centre, 0.0]) + self.wMo[:3, 3]
-            self.static.append(
-                sc.add_box(
-                    "/task/table",
-                    color=(150, 120, 90),
-                    dimensions=(0.40, 0.40, table_h),
-                    position=(float(c[0]), float(c[1]), table_h / 2.0),
-                )
-            )
+        if table_h > 0.05:
+            self._add_table(self.wMo[:3, :3] @ np.array([*centre, 0.0]) + self.wMo[:3, 3], table_h)
         wMcd = self.wMo @ desired_pose
         centre_w = self.wMo[:3, :3] @ np.array([*centre, 0.0]) + self.wMo[:3, 3]
         self._frame_view([centre_w, wMcd[:3, 3]] + ([np.zeros(3)] if robot_base else []))
@@ -152,9 +144,31 @@ class LabScene:
             **pose_args(wMcd),
         )
         self.static.append(self.ghost)
+        self.static.append(sc.add_label("/task/goal/label", "goal", position=(0.0, -0.01, 0.0)))
+
+    def _add_table(self, centre_w: np.ndarray, height: float, half: float = 0.2) -> None:
+        """A wooden table whose top (at `height`) is centred under the board."""
+        top = 0.025
+        wood = (160, 125, 90)
+        x, y = float(centre_w[0]), float(centre_w[1])
         self.static.append(
-            sc.add_label("/task/goal/label", "goal", position=(0.0, -0.01, 0.0))
+            self.scene.add_box(
+                "/task/table/top",
+                color=wood,
+                dimensions=(2 * half, 2 * half, top),
+                position=(x, y, height - top / 2.0),
+            )
         )
+        leg = height - top
+        for i, (sx, sy) in enumerate(((1, 1), (1, -1), (-1, 1), (-1, -1))):
+            self.static.append(
+                self.scene.add_box(
+                    f"/task/table/leg{i}",
+                    color=(120, 95, 70),
+                    dimensions=(0.03, 0.03, leg),
+                    position=(x + sx * (half - 0.03), y + sy * (half - 0.03), leg / 2.0),
+                )
+            )
 
     def _frame_view(self, points: list[np.ndarray]) -> None:
         """A viewpoint (view_eye, view_target) from the front right that sees every point."""
@@ -197,7 +211,10 @@ class LabScene:
             pts = np.stack([w[:-1], w[1:]], axis=1).astype(np.float32)
         if self.trajectory is None:
             self.trajectory = self.scene.add_line_segments(
-                "/trajectory", pts, colors=(230, 60, 40), thickness=0.0015,
+                "/trajectory",
+                pts,
+                colors=(230, 60, 40),
+                thickness=0.0015,
                 visible=self.trajectory_visible,
             )
         else:

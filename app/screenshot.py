@@ -33,9 +33,9 @@ def take(out: Path, robot: str | None = "panda", images: int = 30, size=(1600, 1
             session.wait_for(lambda s: len(s.history) >= images or s.sim.finished, 60)
             session.command("pause")
             session.wait_for(lambda s: not s.running, 5)
-            close = page.get_by_role("button", name="Close")  # the software-WebGL notice
-            if close.count():
-                close.first.click()
+            close = page.locator(".mantine-Notification-closeButton")  # software-WebGL notice
+            for i in range(close.count()):
+                close.nth(i).click()
             page.wait_for_timeout(3000)  # let the software renderer draw the last frames
             out.parent.mkdir(parents=True, exist_ok=True)
             page.screenshot(path=str(out))

@@ -92,7 +92,9 @@ def scenario_from_settings(base: Scenario, st: Settings) -> Scenario:
         controller_camera=base.camera.miscalibrated(
             1.0 + st.focal_error_pct / 100.0, st.principal_offset_px
         ),
-        hand_eye_rotation_error_deg=tuple(float(x) for x in st.hand_eye_rotation_deg * HAND_EYE_AXIS),
+        hand_eye_rotation_error_deg=tuple(
+            float(x) for x in st.hand_eye_rotation_deg * HAND_EYE_AXIS
+        ),
         hand_eye_translation_error_mm=tuple(
             float(x) for x in st.hand_eye_translation_mm * HAND_EYE_AXIS
         ),

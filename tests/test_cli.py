@@ -193,3 +193,4 @@ def test_console_script_exit_status() -> None:
     )
     assert proc.returncode == 2
     assert "invalid choice" in proc.stderr
+    assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
