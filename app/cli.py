@@ -7,7 +7,8 @@ import json
 import sys
 from pathlib import Path
 
-from vs25.carrier import CameraCarrier
+from app import sweep as sweep_cli
+from app.carriers import make_carrier
 from vs25.control import LAWS
 from vs25.presets import PRESETS, load_scenario
 from vs25.scenario import Scenario
@@ -26,21 +27,6 @@ def _parse_set(items: list[str]) -> dict:
         except json.JSONDecodeError:
             out[key] = raw
     return out
-
-
-def make_carrier(scenario: Scenario) -> CameraCarrier | None:
-    """The arm named by scenario.robot, placed for the task; None for a free-flying camera."""
-    if scenario.robot is None:
-        return None
-    from robots import build_arm_carrier  # Pinocchio loads only when an arm is asked for
-
-    return build_arm_carrier(
-        scenario.robot,
-        scenario.desired_pose,
-        scenario.initial_pose,
-        hand_eye_rotation_error_deg=scenario.hand_eye_rotation_error_deg,
-        hand_eye_translation_error_mm=scenario.hand_eye_translation_error_mm,
-    )
 
 
 def run_scenario(scenario: Scenario) -> RunResult:
@@ -98,6 +84,7 @@ def _build_parser() -> argparse.ArgumentParser:
     run.add_argument("--law", choices=LAWS, help="control law (default: the scenario's)")
     run.add_argument("--robot", help="carry the camera on this arm (e.g. panda, ur5)")
     run.add_argument("--out", type=Path, help="where to write run.json")
+    run.add_argument("--figures", type=Path, metavar="DIR", help="write JSON, CSV, PNG figures")
     run.add_argument(
         "--set",
         action="append",
@@ -105,6 +92,7 @@ def _build_parser() -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="override a scenario key, e.g. --set gain=0.5 --set camera.fx=700",
     )
+    sweep_cli.add_parser(sub)
     return parser
 
 
@@ -114,6 +102,8 @@ def main(argv: list[str] | None = None) -> int:
         for name in PRESETS:
             print(name)
         return 0
+    if args.command == "sweep":
+        return sweep_cli.run(args)
     try:
         overrides = _parse_set(args.set)
         if args.law:
@@ -131,6 +121,11 @@ def main(argv: list[str] | None = None) -> int:
             raise
         if args.out is not None:
             _write(args.out, result.to_json_dict())
+        if args.figures is not None:
+            from app.figures import write_figures, write_run_files
+
+            write_run_files(result.to_json_dict(), args.figures)
+            write_figures(result.to_json_dict(), args.figures)
     except (ValueError, OSError) as exc:
         status = getattr(exc, "status", None)
         prefix = f"{status}: " if status else ""

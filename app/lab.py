@@ -119,6 +119,7 @@ def main(argv: list[str] | None = None) -> int:
     """Serve the lab until Ctrl-C."""
     args = _parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    logging.getLogger("websockets").setLevel(logging.WARNING)
     config = LabConfig(scenario=args.scenario, robot=args.robot, light_meshes=args.light_meshes)
     try:
         lab = LabServer(config, host=args.host, port=args.port)

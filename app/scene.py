@@ -80,6 +80,7 @@ class LabScene:
         self.ghost: viser.CameraFrustumHandle | None = None
         self.trajectory: viser.LineSegmentsHandle | None = None
         self.arm_nodes: dict[str, Any] = {}
+        self._task_key: tuple | None = None
         self.arm_key: str | None = None
         self.arm_visible = True
         self.trajectory_visible = True
@@ -98,8 +99,20 @@ class LabScene:
         robot_base: bool = False,
     ) -> None:
         """(Re)draw what a scenario fixes: the table, the board at wMo, the ghost frustum;
-        robot_base: an arm stands at the world origin (the view frames it too)."""
-        for h in self.static:
+        robot_base: an arm stands at the world origin (the view frames it too). Nothing is
+        sent when they are the same as the last time."""
+        key = (
+            np.asarray(wMo, float).tobytes(),
+            board.corners.tobytes(),
+            board.marks.tobytes(),
+            camera,
+            np.asarray(desired_pose, float).tobytes(),
+            robot_base,
+        )
+        if key == self._task_key:
+            return
+        self._task_key = key
+        for h in self.static:  # root nodes: their children go with them
             h.remove()
         self.static = []
         self.wMo = np.array(wMo, dtype=float)
@@ -110,23 +123,19 @@ class LabScene:
         hi = board.corners[:, :2].max(axis=0)
         size = hi - lo
         centre = (lo + hi) / 2.0
-        self.static.append(
-            sc.add_box(
-                "/task/target/board",
-                color=(15, 15, 15),
-                dimensions=(float(size[0]), float(size[1]), BOARD_THICKNESS),
-                position=(float(centre[0]), float(centre[1]), BOARD_THICKNESS / 2.0),
-            )
+        sc.add_box(
+            "/task/target/board",
+            color=(15, 15, 15),
+            dimensions=(float(size[0]), float(size[1]), BOARD_THICKNESS),
+            position=(float(centre[0]), float(centre[1]), BOARD_THICKNESS / 2.0),
         )
         for j, p in enumerate(board.marks):
-            self.static.append(
-                sc.add_cylinder(
-                    f"/task/target/mark{j}",
-                    radius=MARK_RADIUS_M,
-                    height=0.0008,
-                    color=(250, 250, 250),
-                    position=(float(p[0]), float(p[1]), -0.0004),
-                )
+            sc.add_cylinder(
+                f"/task/target/mark{j}",
+                radius=MARK_RADIUS_M,
+                height=0.0008,
+                color=(250, 250, 250),
+                position=(float(p[0]), float(p[1]), -0.0004),
             )
         table_h = float(self.wMo[2, 3]) - 0.0005
         if table_h > 0.05:
@@ -144,7 +153,7 @@ class LabScene:
             **pose_args(wMcd),
         )
         self.static.append(self.ghost)
-        self.static.append(sc.add_label("/task/goal/label", "goal", position=(0.0, -0.01, 0.0)))
+        self.static.append(sc.add_label("/task/goal_label", "goal", position=wMcd[:3, 3]))
 
     def _add_table(self, centre_w: np.ndarray, height: float, half: float = 0.2) -> None:
         """A wooden table whose top (at `height`) is centred under the board."""
@@ -227,16 +236,23 @@ class LabScene:
             self.trajectory.visible = visible
 
     # -- the arm ----------------------------------------------------------------------
-    def set_arm(self, key: str | None, geometries: list[Any] | None) -> None:
-        """Show the arm's meshes (`robots.geometry` placements), or none (key None)."""
+    def set_arm(self, key: str | None, geometries: list[Any] | None) -> str:
+        """Show the arm's meshes (`robots.geometry` placements), or none (key None).
+
+        Returns "" or why some meshes could not be loaded (those are left out)."""
         if key == self.arm_key:
-            return
+            return ""
         for h in self.arm_nodes.values():
             h.remove()
         self.arm_nodes = {}
         self.arm_key = key
+        problem = ""
         for g in geometries or []:
-            mesh = geometry_mesh(g)
+            try:
+                mesh = geometry_mesh(g)
+            except (ImportError, ValueError, OSError) as exc:  # e.g. .dae needs pycollada
+                problem = problem or f"{type(exc).__name__}: {exc}"
+                continue
             if mesh is None:
                 continue
             color = np.asarray(getattr(g, "color", None) or (0.8, 0.8, 0.8, 1.0), dtype=float)
@@ -246,6 +262,7 @@ class LabScene:
             self.arm_nodes[g.name] = self.scene.add_mesh_trimesh(
                 f"/arm/{_node_name(g.name)}", mesh, visible=self.arm_visible, **pose_args(g.wMg)
             )
+        return problem
 
     def update_arm(self, geometries: list[Any]) -> None:
         """Move the arm's meshes to their placements (same names as in set_arm)."""

@@ -22,7 +22,7 @@ import cv2
 import numpy as np
 import viser
 
-from app.cli import make_carrier
+from app.carriers import make_carrier
 from app.controls import Controls, make_controls
 from app.image_pane import Board, ImageLayers, draw_virtual_image
 from app.plots import LabPlots, PlotHistory
@@ -36,6 +36,7 @@ from app.settings import (
     settings_from_scenario,
 )
 from vs25.camera import project
+from vs25.lie import exp_so3, log_so3, make_pose
 from vs25.presets import PRESETS
 from vs25.scenario import Scenario
 from vs25.simulation import STATUS_WORDS, Simulation, Step
@@ -193,7 +194,7 @@ class Session:
                 self._settings_changed.clear()
                 self._rebuild()
             stepped = self._advance(start)
-            changed = stepped or self._view_dirty
+            changed = stepped or self._view_dirty or self.running  # running: motion between images
             self._view_dirty = False
             if changed:
                 frame = self._frame_data()
@@ -278,7 +279,7 @@ class Session:
                 self.plots = LabPlots(self.gui, n)
         self._set_task(scenario, sim)
         self.controls.calibration.content = calibration_summary(scenario)
-        self.status = StatusLine("ready", 0, 0.0, float("nan"), "")
+        self.status = StatusLine("ready", 0, 0.0, float("nan"), self._mesh_note)
         self._view_dirty = True
 
     def _set_task(self, scenario: Scenario, sim: Simulation) -> None:
@@ -293,21 +294,25 @@ class Session:
             self.scene.set_arm(None, None)
             return
         key = f"{scenario.robot}:{self._mesh_kind}"
-        if key != self.scene.arm_key:
-            try:
-                self.scene.set_arm(key, self._arm_geometry(carrier))
-            except (ImportError, ValueError, OSError) as exc:
-                if self._mesh_kind == "collision":
-                    raise
-                self._mesh_kind = "collision"  # e.g. .dae visual meshes need pycollada
-                self._mesh_note = f"visual meshes unavailable ({exc}); showing collision meshes"
-                log.warning("lab %s: %s", self.name, self._mesh_note)
-                self.scene.set_arm(f"{scenario.robot}:collision", self._arm_geometry(carrier))
+        if key == self.scene.arm_key:
+            return
+        self._mesh_note = ""
+        problem = self.scene.set_arm(key, self._arm_geometry(carrier))
+        if problem and self._mesh_kind == "visual":
+            self._mesh_kind = "collision"
+            key = f"{scenario.robot}:collision"
+            retry = self.scene.set_arm(key, self._arm_geometry(carrier))
+            self._mesh_note = f"visual meshes unavailable ({problem}); collision meshes shown"
+            problem = retry
+        if problem:
+            self._mesh_note = f"some arm meshes could not be loaded ({problem})"
+        if self._mesh_note:
+            log.warning("lab %s: %s", self.name, self._mesh_note)
 
-    def _arm_geometry(self, carrier: Any) -> list:
+    def _arm_geometry(self, carrier: Any, q: np.ndarray | None = None) -> list:
         from robots.geometry import geometry_placements
 
-        return geometry_placements(carrier.arm, carrier.q, self._mesh_kind)
+        return geometry_placements(carrier.arm, carrier.q if q is None else q, self._mesh_kind)
 
     def _fail(self, word: str, message: str) -> None:
         self.running = False
@@ -389,11 +394,16 @@ class Session:
         if sim.steps:
             last = sim.steps[-1]
             pose, measured, q = last.pose, last.points_px, last.q
+            if self.running and not sim.finished:
+                # Between images the camera follows the held twist: show it on its way.
+                tau = min(1.0, self._budget_s / s.dt)
+                pose, q = _between(pose, sim.carrier.camera_pose(), q, sim.carrier, tau)
         else:
             pose = sim.carrier.camera_pose()
             measured = project(s.camera, pose, s.target_points).pixels_px
             q = getattr(sim.carrier, "q", None)
         out.update(
+            q=q,
             scenario=s,
             pose=pose,
             measured=measured,
@@ -401,7 +411,7 @@ class Session:
             trails=np.array([st.points_px for st in sim.steps]) if sim.steps else None,
             centres=np.array([st.pose[:3, 3] for st in sim.steps] + [pose[:3, 3]]),
             history=self.history,
-            arm=self._arm_geometry(sim.carrier) if s.robot is not None and q is not None else None,
+            arm=None if s.robot is None or q is None else self._arm_geometry(sim.carrier, q),
         )
         return out
 
@@ -446,10 +456,28 @@ class Session:
 
     # -- for tests and benchmarks -------------------------------------------------------
     def wait_for(self, predicate: Callable[[Session], bool], timeout: float = 10.0) -> bool:
-        """Poll predicate(self) every 20 ms until true or timeout; returns the last value."""
+        """Poll predicate(self) (under the lock) every 20 ms until true or timeout; returns
+        the last value."""
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
-            if predicate(self):
-                return True
+            with self.lock:
+                if predicate(self):
+                    return True
             time.sleep(0.02)
-        return predicate(self)
+        with self.lock:
+            return predicate(self)
+
+
+def _between(
+    pose_a: np.ndarray, pose_b: np.ndarray, q_a: np.ndarray | None, carrier: Any, tau: float
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """The camera pose (and joints) a fraction tau of the way from image k to image k + 1
+    (display only: rotation along the geodesic, translation and joints linearly)."""
+    R = pose_a[:3, :3] @ exp_so3(tau * log_so3(pose_a[:3, :3].T @ pose_b[:3, :3]))
+    pose = make_pose(R, (1.0 - tau) * pose_a[:3, 3] + tau * pose_b[:3, 3])
+    q_b = getattr(carrier, "q", None)
+    if q_a is None or q_b is None:
+        return pose, q_a
+    import pinocchio as pin  # only with an arm (continuous joints are cos/sin pairs)
+
+    return pose, pin.interpolate(carrier.arm.model, q_a, np.asarray(q_b), tau)

@@ -72,33 +72,41 @@ class HalfwayController:
         desired_xy = camera.to_normalised(desired_px)
         self.estimator = PartialPoseEstimator(desired_xy, estimator)
         self.ref_desired = desired_xy[reference_point].copy()
+        self._ref_desired_xy = self.ref_desired.tolist()  # (x*, y*) as plain floats
 
     def compute(self, points_px: np.ndarray, depths: np.ndarray | None = None) -> ControlOutput:
+        # The 3-vectors of the law are handled as plain floats (a numpy call on a 3-vector
+        # costs more than its arithmetic); the two 3×3 products stay numpy's, as before.
         xy = self.camera.to_normalised(points_px)
         est = self.estimator.estimate(xy)
-        x, y = float(xy[self.reference_point, 0]), float(xy[self.reference_point, 1])
-        n = est.n
-        ntp = float(n[0] * x + n[1] * y + n[2])
-        gamma = ntp / est.r  # eq. (15)
-        if est.r <= 0.0 or gamma <= 0.0:
+        x, y = xy[self.reference_point].tolist()
+        nx, ny, nz = est.n.tolist()
+        r = est.r
+        ntp = nx * x + ny * y + nz
+        gamma = ntp / r  # eq. (15)
+        if r <= 0.0 or gamma <= 0.0:
             raise SingularLaw(
                 "the estimated plane is behind the camera (r ≤ 0 or γ ≤ 0): M_v is not usable."
             )
+        xd, yd = self._ref_desired_xy
         if self.depth_feature == "r":
-            e3 = est.r - 1.0
-            Mv_inv = m_v_inverse(x, y, gamma, n)
+            e3 = r - 1.0
+            Mv_inv = m_v_inverse(x, y, gamma, est.n)
             Mw = m_omega(x, y)
         else:
             ns, ps = est.pose.n_star, self.ref_desired
-            z_ratio = est.r * float(ns[0] * ps[0] + ns[1] * ps[1] + ns[2]) / ntp
+            z_ratio = r * float(ns[0] * ps[0] + ns[1] * ps[1] + ns[2]) / ntp
             e3 = float(np.log(z_ratio))
             Mv_inv = m_v_log_depth_inverse(x, y, gamma)
             Mw = m_omega_log_depth(x, y)
-        e = np.array([x - self.ref_desired[0], y - self.ref_desired[1], e3])
-        omega = -self.gain * est.thetau
-        v = self.d_star * (Mv_inv @ (-self.gain * e - Mw @ omega))
-        twist = np.concatenate([v, omega])
-        return ControlOutput(twist=twist, estimate=est, error=np.concatenate([e, est.thetau]))
+        e = [x - xd, y - yd, e3]
+        thetau = est.thetau.tolist()
+        minus_gain = -self.gain
+        omega = [minus_gain * c for c in thetau]
+        w0, w1, w2 = (Mw @ omega).tolist()  # M_ω Ω
+        b = [minus_gain * e[0] - w0, minus_gain * e[1] - w1, minus_gain * e[2] - w2]
+        v = [self.d_star * c for c in (Mv_inv @ b).tolist()]
+        return ControlOutput(twist=np.array(v + omega), estimate=est, error=np.array(e + thetau))
 
 
 class ImageBasedController:

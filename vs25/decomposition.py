@@ -40,13 +40,14 @@ class PartialPose:
 def normalise_homography(H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """H scaled so that its middle singular value is 1 (then H = R + t n*ᵀ/d* exactly, up to
     sign), and its singular values (3,) on that scale. Rank-deficient H: DegenerateInput."""
-    s = cv2.SVDecomp(H, flags=cv2.SVD_NO_UV)[0].ravel()
-    if not s[2] > _RANK_TOL * s[0]:
+    # Plain floats: three numpy scalars would cost more than the SVD itself.
+    s0, s1, s2 = cv2.SVDecomp(H, flags=cv2.SVD_NO_UV)[0].ravel().tolist()
+    if not s2 > _RANK_TOL * s0:
         raise DegenerateInput(
             "the homography is singular: the points are collinear in one of the images "
             "(a camera lies in the target plane)."
         )
-    return H / s[1], s / s[1]
+    return H / s1, np.array([s0 / s1, s1 / s1, s2 / s1])
 
 
 def homogeneous(points_xy: np.ndarray) -> np.ndarray:
@@ -84,25 +85,65 @@ def decompose_normalised(
 ) -> list[PartialPose]:
     """decompose_homography for Hn and its singular_values (3,) from normalise_homography,
     and homogeneous points (n, 3)."""
+    return decompose_with_desired_sum(
+        Hn,
+        float(singular_values[0] - singular_values[2]),
+        desired_h.sum(axis=0).tolist(),
+        desired_h,
+        current_h,
+        normal_prior,
+    )
+
+
+def decompose_with_desired_sum(
+    Hn: np.ndarray,
+    spread: float,
+    desired_sum: list[float],
+    desired_h: np.ndarray,
+    current_h: np.ndarray,
+    normal_prior: np.ndarray | None = None,
+) -> list[PartialPose]:
+    """decompose_normalised given spread = σ1 − σ3 of Hn and desired_sum = Σ p*_j (3,)
+    (x, y, z), which an estimator with a fixed desired image computes once."""
     # H is known up to sign: the right one maps p* in front to p in front (α_j > 0).
-    if float(Hn[2] @ desired_h.sum(axis=0)) < 0.0:
+    # Σ_j (H p*_j)_z = H[2] · Σ_j p*_j, in plain floats (only its sign is used).
+    h0, h1, h2 = Hn[2].tolist()
+    if h0 * desired_sum[0] + h1 * desired_sum[1] + h2 * desired_sum[2] < 0.0:
         Hn = -Hn
     _, Rs, ts, ns = cv2.decomposeHomographyMat(Hn, _EYE3)
-    N = np.concatenate(ns, axis=1)  # (3, k): one normal a column
-    spread = float(singular_values[0] - singular_values[2])
-    if not ns[0].any() or spread < PURE_ROTATION_TOL:
+    if spread < PURE_ROTATION_TOL or _is_zero(ns[0]):
         # OpenCV's own pure-rotation branch (|HᵀH − I| < 1e-3) returns R = H and n = 0.
         prior = _OPTICAL_AXIS if normal_prior is None else normal_prior
         return [with_known_normal(Hn, prior)]
-    keep = []
-    for k in np.flatnonzero((desired_h @ N).min(axis=0) > 0.0).tolist():
-        if float((current_h @ (Rs[k] @ N[:, k])).min()) > 0.0:  # R n* = n, the normal in C
-            keep.append(k)
+    N = np.concatenate(ns, axis=1)  # (3, k): one normal a column
+    keep = visible_candidates(Rs, ns, N, desired_h, current_h)
     if len(keep) == 0:
         raise DegenerateInput(
             "no decomposition of the homography keeps the target in front of both cameras."
         )
     return [PartialPose(R=Rs[k], t_over_d=ts[k].ravel(), n_star=N[:, k]) for k in keep]
+
+
+def _is_zero(v: np.ndarray) -> bool:
+    """not v.any() for a (3, 1) normal (−0 is zero, NaN is not), cheaper in plain floats."""
+    return v.ravel().tolist() == [0.0, 0.0, 0.0]
+
+
+def visible_candidates(
+    Rs: tuple[np.ndarray, ...],
+    ns: tuple[np.ndarray, ...],
+    N: np.ndarray,
+    desired_h: np.ndarray,
+    current_h: np.ndarray,
+) -> list[int]:
+    """Indices k of the candidates (Rs[k], ns[k] (3, 1), N[:, k] = ns[k]) that keep every
+    desired point in front of C* (n*ᵀ p* > 0) and every current point in front of C
+    ((R n*)ᵀ p > 0, R n* = n being the normal in C); points are homogeneous rows (n, 3)."""
+    # Every candidate at once (a few numpy calls per image, not a few per candidate).
+    N_current = np.matmul(Rs, ns)[:, :, 0].T  # (3, k): R_k n*_k, a column each
+    signed = np.concatenate((desired_h @ N, current_h @ N_current))  # (n* + n, k)
+    nearest = signed.min(axis=0)  # the point nearest to (or farthest behind) each plane
+    return [k for k, d in enumerate(nearest.tolist()) if d > 0.0]
 
 
 def with_known_normal(Hn: np.ndarray, n_star: np.ndarray) -> PartialPose:
@@ -127,8 +168,19 @@ def select_solution(
     run has chosen, the candidate whose n* is closest to the previous one (n* is constant)."""
     if len(candidates) == 1:
         return candidates[0]
-    ref = _OPTICAL_AXIS if previous_normal is None else previous_normal
-    return max(candidates, key=lambda c: float(c.n_star @ ref))
+    rx, ry, rz = _floats(_OPTICAL_AXIS if previous_normal is None else previous_normal)
+    best, best_cos = None, 0.0
+    for c in candidates:  # plain floats: a numpy dot per candidate costs more
+        nx, ny, nz = _floats(c.n_star)
+        cos = nx * rx + ny * ry + nz * rz
+        if best is None or cos > best_cos:  # the first of equals wins, as with max()
+            best, best_cos = c, cos
+    return best
+
+
+def _floats(v: np.ndarray) -> list[float]:
+    """A vector's entries as Python floats (cheap for an ndarray, also takes a sequence)."""
+    return v.tolist() if isinstance(v, np.ndarray) else [float(c) for c in v]
 
 
 def angle_between_deg(a: np.ndarray, b: np.ndarray) -> float:

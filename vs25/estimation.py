@@ -12,7 +12,7 @@ import numpy as np
 
 from vs25.decomposition import (
     PartialPose,
-    decompose_normalised,
+    decompose_with_desired_sum,
     homogeneous,
     normalise_homography,
     select_solution,
@@ -60,6 +60,8 @@ class PartialPoseEstimator:
         check_point_configuration(desired_xy, "desired image")
         self.desired_xy = np.array(desired_xy, dtype=float)
         self._desired_h = homogeneous(self.desired_xy)
+        self._desired_sum = self._desired_h.sum(axis=0).tolist()
+        self._current_h = homogeneous(self.desired_xy)  # rows (x, y, 1), refilled per image
         self.method = method
         self._linear = PaperLinearSystem(self.desired_xy) if method == "linear" else None
         self.previous_normal: np.ndarray | None = None
@@ -74,8 +76,14 @@ class PartialPoseEstimator:
         else:
             H = estimate_homography(current_xy, self.desired_xy, self.method, check=False)
         H, sv = normalise_homography(H)
-        candidates = decompose_normalised(
-            H, sv, self._desired_h, homogeneous(current_xy), self.previous_normal
+        self._current_h[:, :2] = current_xy
+        candidates = decompose_with_desired_sum(
+            H,
+            float(sv[0] - sv[2]),
+            self._desired_sum,
+            self._desired_h,
+            self._current_h,
+            self.previous_normal,
         )
         if self.forced_index is not None and len(candidates) > 1:
             ordered = sorted(candidates, key=lambda c: -float(c.n_star[2]))

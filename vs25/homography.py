@@ -120,18 +120,22 @@ class PaperLinearSystem:
         A[1::3, 3:6] = ps
         A[2::3, 6:9] = ps
         self._A = A
-        self._rows = np.arange(3, 3 * n)
-        self._cols = 8 + self._rows // 3
+        # The −p_j column of α_j (j ≥ 1) holds A[3j + c, 8 + j] for c = 0, 1, 2: a writable
+        # (n − 1, 3) strided view into A, so that one call per image fills it in.
+        row, col = A.strides
+        self._minus_p = np.lib.stride_tricks.as_strided(
+            A[3:, 9:], shape=(n - 1, 3), strides=(3 * row + col, row)
+        )
+        self._minus_p[:, 2] = -1.0
+        self._minus_xy = self._minus_p[:, :2]  # −(x_j, y_j), refilled per image
         self._b = np.zeros((3 * n, 1))
         self._b[2, 0] = 1.0
-        self._minus_p = -np.ones((n - 1, 3))  # −p_j for j ≥ 1, refilled per image
+        self._p0 = self._b[0:2, 0]  # α_0 p_0 = p_0: (x_0, y_0, 1) on the right-hand side
 
     def solve(self, current_xy: np.ndarray) -> np.ndarray:
         """H (3, 3), scaled so that α_0 = 1, for current_xy (n, 2)."""
-        self._minus_p[:, :2] = current_xy[1:]
-        self._minus_p[:, :2] *= -1.0
-        self._A[self._rows, self._cols] = self._minus_p.ravel()
-        self._b[0:2, 0] = current_xy[0]
+        np.negative(current_xy[1:], out=self._minus_xy)
+        self._p0[:] = current_xy[0]
         ok, x = cv2.solve(self._A, self._b, flags=cv2.DECOMP_QR)
         if not ok:
             raise DegenerateInput("the paper's linear system for H is rank deficient.")

@@ -53,7 +53,7 @@ def m_v_inverse(x: float, y: float, gamma: float, n: np.ndarray) -> np.ndarray:
     The transcription of eq. (25) puts 1/γ on the third column; solving M_v V = b by hand
     (and tests against numpy's inverse) puts it on the first two columns instead.
     """
-    nx, ny, nz = float(n[0]), float(n[1]), float(n[2])
+    nx, ny, nz = n.tolist() if isinstance(n, np.ndarray) else (float(c) for c in n)
     ntp = nx * x + ny * y + nz
     if abs(ntp) < 1e-9 or abs(gamma) < 1e-9:
         raise SingularLaw(
@@ -62,11 +62,12 @@ def m_v_inverse(x: float, y: float, gamma: float, n: np.ndarray) -> np.ndarray:
         )
     g = 1.0 / gamma
     k = -1.0 / ntp
-    return k * np.array(
+    # Each entry times k in plain floats, then one array (cheaper than k * array).
+    return np.array(
         [
-            [(nz + ny * y) * g, -ny * x * g, x],
-            [-nx * y * g, (nz + nx * x) * g, y],
-            [-nx * g, -ny * g, 1.0],
+            [k * ((nz + ny * y) * g), k * (-ny * x * g), k * x],
+            [k * (-nx * y * g), k * ((nz + nx * x) * g), k * y],
+            [k * (-nx * g), k * (-ny * g), k * 1.0],
         ]
     )
 

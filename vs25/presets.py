@@ -67,6 +67,11 @@ DEFAULTS: dict[str, Any] = {
     "robot": None,
     "hand_eye_rotation_error_deg": [0.0, 0.0, 0.0],
     "hand_eye_translation_error_mm": [0.0, 0.0, 0.0],
+    "measurement": "ideal",
+    "mark_radius": 0.006,
+    "blur_px": 0.0,
+    "intensity_noise": 0.0,
+    "outlier_fraction": 0.0,
 }
 
 PRESETS: dict[str, dict[str, Any]] = {

@@ -21,6 +21,9 @@ from vs25.control import DEPTH_FEATURES, IBVS_MATRICES, LAWS
 from vs25.errors import DegenerateInput, InputError
 from vs25.homography import ESTIMATORS, check_point_configuration
 from vs25.lie import check_pose, exp_so3, inverse, log_so3, make_pose
+from vs25.render import check_marks
+
+MEASUREMENTS = ("ideal", "image")
 
 # Alternative spellings of one input: giving any of a group in a file replaces the others.
 ALTERNATIVES = (
@@ -54,6 +57,11 @@ class Scenario:
     robot: str | None = None
     hand_eye_rotation_error_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
     hand_eye_translation_error_mm: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    measurement: str = "ideal"  # "ideal" projected points or "image" (rendered, extracted)
+    mark_radius: float = 0.006  # [m] radius of the round marks (image measurement)
+    blur_px: float = 0.0  # [px] σ of the Gaussian blur of the rendered image
+    intensity_noise: float = 0.0  # [grey levels] σ of the image's Gaussian noise
+    outlier_fraction: float = 0.0  # share of the marks replaced by wrong positions per image
     description: str = field(default="", compare=False)
 
     @property
@@ -95,6 +103,11 @@ class Scenario:
             "robot": self.robot,
             "hand_eye_rotation_error_deg": list(self.hand_eye_rotation_error_deg),
             "hand_eye_translation_error_mm": list(self.hand_eye_translation_error_mm),
+            "measurement": self.measurement,
+            "mark_radius": self.mark_radius,
+            "blur_px": self.blur_px,
+            "intensity_noise": self.intensity_noise,
+            "outlier_fraction": self.outlier_fraction,
         }
 
 
@@ -256,8 +269,25 @@ def from_dict(d: dict) -> Scenario:
                 3,
             )
         ),
+        measurement=_choice(d, "measurement", MEASUREMENTS) if "measurement" in d else "ideal",
+        mark_radius=_number(d, "mark_radius", low=0.0) if "mark_radius" in d else 0.006,
+        blur_px=_optional(d, "blur_px"),
+        intensity_noise=_optional(d, "intensity_noise"),
+        outlier_fraction=_fraction(d, "outlier_fraction"),
     )
     return validate(scenario)
+
+
+def _optional(d: dict, key: str) -> float:
+    """A number ≥ 0 that defaults to 0 when the key is left out."""
+    return _number(d, key, low=0.0, strict=False) if key in d else 0.0
+
+
+def _fraction(d: dict, key: str) -> float:
+    value = _optional(d, key)
+    if value >= 1.0:
+        raise InputError(f"{key} must be in [0, 1), got {value:g}.")
+    return value
 
 
 def validate(s: Scenario) -> Scenario:
@@ -280,6 +310,20 @@ def validate(s: Scenario) -> Scenario:
         _check_sees_board(s.camera, pose, pts, key)
     if np.sign(s.desired_pose[2, 3]) != np.sign(s.initial_pose[2, 3]):
         raise InputError("initial_pose: the camera starts behind the target plane.")
+    if s.measurement not in MEASUREMENTS:
+        raise InputError(
+            f"measurement must be one of {', '.join(MEASUREMENTS)}; got {s.measurement!r}."
+        )
+    for key in ("mark_radius", "blur_px", "intensity_noise", "outlier_fraction"):
+        value = getattr(s, key)
+        if not (math.isfinite(value) and value >= 0.0):
+            raise InputError(f"{key} must be a finite number ≥ 0, got {value!r}.")
+    if not s.mark_radius > 0.0:
+        raise InputError(f"mark_radius must be > 0 (metres), got {s.mark_radius:g}.")
+    if not s.outlier_fraction < 1.0:
+        raise InputError(f"outlier_fraction must be in [0, 1), got {s.outlier_fraction:g}.")
+    if s.measurement == "image":
+        check_marks(pts[:, :2], s.mark_radius)
     n = len(pts)
     ref = s.reference_point
     if ref == -1:

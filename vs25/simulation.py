@@ -20,9 +20,11 @@ from vs25.control import (
     ImageBasedController,
     PoseBasedController,
 )
-from vs25.errors import DegenerateInput, SingularLaw
+from vs25.errors import DegenerateInput, InputError, SingularLaw
 from vs25.estimation import Estimate, PartialPoseEstimator
 from vs25.lie import inverse, log_so3
+from vs25.marks import MarkMeasurement, MarkTracker
+from vs25.render import BoardRenderer
 from vs25.scenario import Scenario
 
 STATUS_WORDS = {
@@ -33,6 +35,8 @@ STATUS_WORDS = {
     "or the goal) or the law gave a non-finite twist",
     "singular": "the law's matrix could not be inverted (e.g. nᵀp = 0)",
     "estimation_failed": "the image did not determine the homography or the pose",
+    "marks_lost": "image measurement: a mark was lost, merged with another or could not "
+    "be associated without ambiguity",
     "joint_limit": "the arm would cross a joint limit",
     "unreachable": "the arm cannot reach the initial camera pose",
 }
@@ -68,7 +72,10 @@ class Step:
     pose (4, 4): oMc when taken; points_px (n, 2): measured pixels; visible (n,);
     errors_px (n, 2): points_px − desired_px; twist (6,): computed from it (zero on the
     last image); estimate: the 2½-D partial pose, None when it could not be computed;
-    law_error: the law's task error (2½-D: x − x*, y − y*, r − 1, θu); q: an arm's joints.
+    law_error: the law's task error (2½-D: x − x*, y − y*, r − 1, θu); q: an arm's joints;
+    outliers (n,) bool: the marks whose measurement was replaced by a wrong position (None
+    when outlier_fraction = 0); max_error_px leaves them out. With image measurement,
+    points_px rows of marks that were not measured are NaN.
     """
 
     k: int
@@ -82,10 +89,16 @@ class Step:
     estimate: Estimate | None
     law_error: np.ndarray | None = None
     q: np.ndarray | None = None
+    outliers: np.ndarray | None = None
 
 
 class Simulation:
-    """One run of a scenario, advanced image by image with `step()`."""
+    """One run of a scenario, advanced image by image with `step()`.
+
+    With `measurement = image`, every image (the taught one too) is rendered and its marks
+    extracted: `last_image` (h, w) uint8 is the latest rendered image and `last_marks`
+    its MarkMeasurement (blobs, states); only the latest is kept.
+    """
 
     def __init__(
         self,
@@ -98,8 +111,24 @@ class Simulation:
         self.scenario = scenario
         self.carrier = carrier if carrier is not None else FreeFlyingCamera(scenario.initial_pose)
         self.rng = np.random.default_rng(scenario.seed)
+        self.last_image: np.ndarray | None = None
+        self.last_marks: MarkMeasurement | None = None
+        self._renderer: BoardRenderer | None = None
+        self._tracker: MarkTracker | None = None
+        if scenario.measurement == "image":
+            self._renderer = BoardRenderer(scenario.target_points[:, :2], scenario.mark_radius)
+            # Teaching: the desired image's blobs are labelled by the board's layout.
+            self._tracker = MarkTracker(scenario.target_points[:, :2], **self._tracker_options())
         self.field_of_view = True  # the taught image is always seen whole
-        self.desired_px = self._measure(scenario.desired_pose)[0]
+        self.desired_px, seen, _ = self._measure(scenario.desired_pose)
+        if not seen.all():
+            raise InputError(
+                f"desired_pose: the taught image cannot be measured ({self.last_marks.describe()})."
+                if self.last_marks is not None
+                else "desired_pose: some target point is not seen."
+            )
+        if self._tracker is not None:  # current images: matched to the taught one, tracked
+            self._tracker = MarkTracker(self.desired_px, **self._tracker_options())
         self.field_of_view = field_of_view
         self.controller = make_controller(scenario, self.desired_px)
         # Other laws do not estimate H; a monitor does, so θu and r can be shown for all.
@@ -120,13 +149,50 @@ class Simulation:
     def finished(self) -> bool:
         return self.status is not None
 
+    def _tracker_options(self) -> dict:
+        return {"margin_px": 2 + int(np.ceil(3.0 * self.scenario.blur_px))}
+
     def _measure(self, oMc: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        proj = project(self.scenario.camera, oMc, self.scenario.target_points)
-        px = add_pixel_noise(proj.pixels_px, self.scenario.noise_px, self.rng)
+        """(n, 2) measured pixels, (n,) seen, (n,) true depths. `noise_px` is added to the
+        measured pixels whatever the measurement (ideal points or extracted centroids)."""
+        s = self.scenario
+        proj = project(s.camera, oMc, s.target_points)
         visible = proj.depths > 0.0
-        if self.field_of_view:
-            visible &= self.scenario.camera.inside(px)
-        return px, visible, proj.depths
+        if self._renderer is None or not visible.all():
+            px = add_pixel_noise(proj.pixels_px, s.noise_px, self.rng)
+            if self.field_of_view:
+                visible &= s.camera.inside(px)
+            return px, visible, proj.depths
+        self.last_image = self._renderer.render(
+            s.camera, oMc, s.blur_px, s.intensity_noise, self.rng
+        )
+        self.last_marks = self._tracker.update(self.last_image)
+        # Marks outside the image cannot be measured: field_of_view=False does not apply.
+        return (
+            add_pixel_noise(self.last_marks.points_px, s.noise_px, self.rng),
+            self.last_marks.ok,
+            proj.depths,
+        )
+
+    def _replace_outliers(self, px: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """round(outlier_fraction · n) marks, drawn afresh each image, moved to uniformly
+        random pixels. The reference point is spared: its (x, y) feed the 2½-D law
+        directly, so no estimator could protect the loop from it."""
+        s = self.scenario
+        if s.outlier_fraction <= 0.0:
+            return px, None
+        n = len(px)
+        candidates = np.array([j for j in range(n) if j != s.reference_point])
+        k = min(round(s.outlier_fraction * n), len(candidates))
+        mask = np.zeros(n, dtype=bool)
+        if k == 0:
+            return px, mask
+        chosen = self.rng.choice(candidates, size=k, replace=False)
+        px = px.copy()
+        size = (s.camera.width, s.camera.height)
+        px[chosen] = self.rng.uniform((0.0, 0.0), size, size=(k, 2))
+        mask[chosen] = True
+        return px, mask
 
     def _finish(self, status: str, message: str) -> None:
         self.status = status
@@ -140,14 +206,22 @@ class Simulation:
         k = len(self.steps)
         oMc = self.carrier.camera_pose()
         px, visible, depths = self._measure(oMc)
+        px, outliers = self._replace_outliers(px)
         errors = px - self.desired_px
-        max_err = float(np.sqrt((errors**2).sum(axis=1)).max())
+        dist = np.sqrt((errors**2).sum(axis=1))
+        counted = np.isfinite(dist) if outliers is None else np.isfinite(dist) & ~outliers
+        max_err = float(dist[counted].max()) if counted.any() else float("nan")
         twist = np.zeros(6)
         estimate = None
         out: ControlOutput | None = None
-        if not visible.all():
+        if not visible.all() and self.last_marks is not None and self.last_marks.lost:
+            self._finish("marks_lost", f"{self.last_marks.describe()} at image {k}.")
+        elif not visible.all():
             lost = ", ".join(str(j) for j in np.flatnonzero(~visible))
-            self._finish("features_left_image", f"point(s) {lost} left the image at image {k}.")
+            seen = "" if self.last_marks is None else f" ({self.last_marks.describe()})"
+            self._finish(
+                "features_left_image", f"point(s) {lost} left the image at image {k}{seen}."
+            )
         elif abs(float(oMc[2, 3])) > self._runaway_distance:
             self._finish("diverged", f"the camera ran away from the target (image {k}).")
         else:
@@ -168,7 +242,9 @@ class Simulation:
             self._finish("max_iterations", f"{s.max_iterations} images without converging.")
         q = getattr(self.carrier, "joint_angles", None)  # an arm's joint angles, if any
         law_error = None if out is None else out.error
-        record = Step(k, k * s.dt, oMc, px, visible, errors, max_err, twist, estimate, law_error, q)
+        record = Step(
+            k, k * s.dt, oMc, px, visible, errors, max_err, twist, estimate, law_error, q, outliers
+        )
         self.steps.append(record)
         if not self.finished:
             try:
@@ -260,6 +336,8 @@ class RunResult:
         }
         if self.steps and self.steps[0].q is not None:
             log["q"] = [st.q.tolist() for st in self.steps]
+        if self.steps and self.steps[0].outliers is not None:
+            log["outliers"] = [st.outliers.tolist() for st in self.steps]
         return _finite_or_null(
             {
                 "scenario": scenario,
