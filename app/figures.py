@@ -64,11 +64,11 @@ def line_plot(
         return np.stack([u, v], axis=-1)
 
     for t in _nice_ticks(ylo, yhi):
-        v = int(round(to_px(np.array([xlo]), np.array([t]))[0, 1]))
+        v = round(to_px(np.array([xlo]), np.array([t]))[0, 1])
         cv2.line(img, (left, v), (left + pw, v), (230, 230, 230), 1)
         cv2.putText(img, f"{t:g}", (5, v + 4), _FONT, 0.4, (60, 60, 60), 1, cv2.LINE_AA)
     for t in _nice_ticks(xlo, xhi):
-        u = int(round(to_px(np.array([t]), np.array([ylo]))[0, 0]))
+        u = round(to_px(np.array([t]), np.array([ylo]))[0, 0])
         cv2.line(img, (u, top + ph), (u, top + ph + 5), (60, 60, 60), 1)
         cv2.putText(img, f"{t:g}", (u - 10, top + ph + 20), _FONT, 0.4, (60, 60, 60), 1)
     cv2.rectangle(img, (left, top), (left + pw, top + ph), (60, 60, 60), 1)

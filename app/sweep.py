@@ -288,7 +288,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="random mode: principal point error uniform in ±PX per axis")  # fmt: skip
     p.add_argument("--dstar-range", metavar="MIN:MAX", help="random mode: d* guess uniform [m]")
     p.add_argument("--unbounded", action="store_true",
-                   help="marks outside the image count as seen (the law apart from the border)")  # fmt: skip
+                   help="marks outside the image count as seen (the law alone)")  # fmt: skip
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario key, e.g. --set max_iterations=500")  # fmt: skip
     p.add_argument("--out", type=Path, default=Path("sweep"), help="directory (default: sweep)")

@@ -14,7 +14,7 @@ import time
 
 import numpy as np
 
-from vs25.batch import make_batch, run_batch, run_laws
+from vs25.batch import make_batch, run_batch
 from vs25.control import LAWS
 from vs25.presets import load_scenario
 from vs25.sampling import random_visible_poses
@@ -48,15 +48,18 @@ def sweep(scenario, poses: np.ndarray, rng: np.random.Generator, calibration: bo
             "principal_offset_px": rng.uniform(-20.0, 20.0, (n, 2)),
         }
     batch = make_batch(scenario, poses, **kwargs)
-    t0 = time.perf_counter()
-    results = run_laws(batch, LAWS)
-    elapsed = time.perf_counter() - t0
-    out = {"seconds": elapsed, "laws": {}}
-    for law, res in results.items():
+    out: dict = {"seconds": 0.0, "laws": {}}
+    results = {}
+    for law in LAWS:
+        t0 = time.perf_counter()
+        res = results[law] = run_batch(batch, law)
+        seconds = time.perf_counter() - t0
+        out["seconds"] += seconds
         out["laws"][law] = {
             "convergence_rate": res.convergence_rate,
             "counts": res.counts(),
-            "steps": int(res.iterations.sum()),
+            "seconds": seconds,
+            "steps_per_s": float(res.iterations.sum()) / seconds,
         }
     out["halfway_failures"] = explain_failures(batch, results["2.5d"])
     return out
@@ -85,7 +88,7 @@ def explain_failures(batch, result) -> dict:
         ref_lost += bool(out[ref])
     unbounded = run_batch(sub, "2.5d", field_of_view=False)
     return {
-        "count": int(len(failed)),
+        "count": len(failed),
         "statuses": logged.counts(),
         "reference_point_left_image": int(ref_lost),
         "unbounded_image": unbounded.counts(),
@@ -112,10 +115,9 @@ def main() -> None:
     numbers["exact"] = sweep(scenario, poses, rng, calibration=False)
     numbers["calibration_20"] = sweep(scenario, poses, rng, calibration=True)
     for law in LAWS:
-        law_info = numbers["exact"]["laws"][law]
-        numbers["steps_per_s"][law][f"batch_{args.samples}"] = law_info["steps"] / max(
-            numbers["exact"]["seconds"] / len(LAWS), 1e-9
-        )  # the sweep's three laws share its time about equally: see per-law below
+        numbers["steps_per_s"][law][f"batch_{args.samples}"] = numbers["exact"]["laws"][law][
+            "steps_per_s"
+        ]
     if args.json:
         print(json.dumps(numbers))
         return

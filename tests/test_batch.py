@@ -91,7 +91,7 @@ def test_finished_runs_are_frozen_and_statuses_are_words(batches) -> None:
 def test_progress_and_cancellation(batches) -> None:
     seen = []
     results = run_laws(batches["exact"], ("2.5d", "ibvs"), progress=seen.append)
-    assert [p.law for p in seen][0] == "2.5d" and seen[-1].law == "ibvs"
+    assert next(p.law for p in seen) == "2.5d" and seen[-1].law == "ibvs"
     assert seen[-1].finished == seen[-1].total
     assert set(results) == {"2.5d", "ibvs"}
     calls = []
@@ -126,6 +126,8 @@ def test_bad_batch_input(base) -> None:
         make_batch(base, focal_scale=0.0)
     with pytest.raises(InputError, match="estimator"):
         run_batch(make_batch(base.with_changes(estimator="dlt")), "2.5d")
+    with pytest.raises(InputError, match="measurement"):
+        run_batch(make_batch(base.with_changes(measurement="image")), "ibvs")
     with pytest.raises(InputError, match="law"):
         run_laws(make_batch(base), ("2d",))
     with pytest.raises(InputError, match="run index"):

@@ -134,3 +134,13 @@ def test_200_random_starts_in_the_half_space() -> None:
     )
     assert bounded["converged"] >= 130
     assert set(unbounded) <= {"converged"}
+
+
+@pytest.mark.parametrize("noise_px", [0.1, 0.5])
+def test_pixel_noise_near_the_goal_does_not_break_the_estimation(noise_px: float) -> None:
+    """Near the goal the translation's share of H drowns in the noise; the decomposition then
+    keeps the prior normal instead of failing, and the run settles at the noise level."""
+    for seed in range(8):
+        s = load_scenario("paper", {"noise_px": noise_px, "seed": seed, "stop_px": 4.5 * noise_px})
+        result = run(s)
+        assert result.status == "converged", (seed, result.message)

@@ -212,7 +212,7 @@ def make_law(batch: BatchInput, law: str, desired_px: np.ndarray) -> BatchLaw:
     s = batch.scenario
     c = batch.controller
     cameras = ControllerCameras(c[:, 0].copy(), c[:, 1].copy(), c[:, 2].copy(), c[:, 3].copy())
-    check_law_options(s.estimator, law)
+    check_law_options(s, law)
     if law == "2.5d":
         return BatchHalfway(
             cameras, desired_px, s.gain, batch.d_star_guess, s.reference_point, s.depth_feature

@@ -39,7 +39,7 @@ class BatchEstimate(NamedTuple):
 
 def homogeneous(xy: np.ndarray) -> np.ndarray:
     """(..., n, 2) normalised points → (..., n, 3) with a last coordinate of 1."""
-    out = np.ones(xy.shape[:-1] + (3,))
+    out = np.ones((*xy.shape[:-1], 3))
     out[..., :2] = xy
     return out
 

@@ -251,9 +251,16 @@ class BatchPoseBased:
         return LawOutput(np.concatenate([v, -self.gain * thetau], axis=1), failure)
 
 
-def check_law_options(estimator: str, law: str) -> None:
-    """The batch runs the paper's linear estimator only (the single run has dlt, ransac)."""
-    if law == "2.5d" and estimator != "linear":
+def check_law_options(scenario, law: str) -> None:
+    """What the batch does not do: the 2½-D law with another estimator than the paper's
+    linear one (the single run also has dlt, ransac), image measurement (rendered and
+    extracted marks) and outliers — those are single-run only."""
+    if law == "2.5d" and scenario.estimator != "linear":
         raise InputError(
-            f"the batch runs the paper's linear estimator only; got estimator {estimator!r}."
+            "the batch runs the paper's linear estimator only; "
+            f"got estimator {scenario.estimator!r}."
         )
+    if getattr(scenario, "measurement", "ideal") != "ideal":
+        raise InputError("the batch measures ideal points only; got measurement 'image'.")
+    if getattr(scenario, "outlier_fraction", 0.0) > 0.0:
+        raise InputError("the batch has no outliers; set outlier_fraction to 0.")

@@ -11,7 +11,7 @@ import numpy as np
 
 def skew(w: np.ndarray) -> np.ndarray:
     """[w]× (N, 3, 3) of w (N, 3)."""
-    out = np.zeros(w.shape[:-1] + (3, 3))
+    out = np.zeros((*w.shape[:-1], 3, 3))
     out[..., 0, 1] = -w[..., 2]
     out[..., 0, 2] = w[..., 1]
     out[..., 1, 0] = w[..., 2]

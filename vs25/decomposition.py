@@ -28,8 +28,9 @@ _RANK_TOL = 1e-7
 @dataclass(frozen=True)
 class PartialPose:
     """One decomposition of H: R = cRc* (3, 3), t_over_d = c t_c* / d* (3,), n_star (3,)
-    the unit plane normal in C*; `pure_rotation` marks an H indistinguishable from R,
-    whose n_star is then the prior it was given, not a measurement."""
+    the unit plane normal in C*; `pure_rotation` marks an H that does not show the normal
+    (a rotation to within rounding, or a translation lost in the image noise): its n_star
+    is then the prior it was given, not a measurement."""
 
     R: np.ndarray
     t_over_d: np.ndarray
@@ -118,9 +119,16 @@ def decompose_with_desired_sum(
     N = np.concatenate(ns, axis=1)  # (3, k): one normal a column
     keep = visible_candidates(Rs, ns, N, desired_h, current_h)
     if len(keep) == 0:
-        raise DegenerateInput(
-            "no decomposition of the homography keeps the target in front of both cameras."
-        )
+        # Near the goal, image noise can outweigh the translation's share of H: then no
+        # normal it suggests is physical, but R still is. Keep the prior normal, as for a
+        # pure rotation, unless even that puts the target behind a camera.
+        prior = _OPTICAL_AXIS if normal_prior is None else normal_prior
+        fallback = with_known_normal(Hn, prior)
+        if min((desired_h @ prior).min(), (current_h @ (fallback.R @ prior)).min()) <= 0.0:
+            raise DegenerateInput(
+                "no decomposition of the homography keeps the target in front of both cameras."
+            )
+        return [fallback]
     return [PartialPose(R=Rs[k], t_over_d=ts[k].ravel(), n_star=N[:, k]) for k in keep]
 
 

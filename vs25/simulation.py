@@ -149,6 +149,14 @@ class Simulation:
     def finished(self) -> bool:
         return self.status is not None
 
+    @property
+    def estimator(self) -> PartialPoseEstimator | None:
+        """The estimator whose estimates fill `Step.estimate`: the 2½-D controller's own,
+        else the monitor of the other laws (setting its `forced_index` changes only what
+        is shown for those)."""
+        own = getattr(self.controller, "estimator", None)
+        return own if isinstance(own, PartialPoseEstimator) else self._monitor
+
     def _tracker_options(self) -> dict:
         return {"margin_px": 2 + int(np.ceil(3.0 * self.scenario.blur_px))}
 
