@@ -13,6 +13,8 @@ import viser
 
 from app.settings import FREE_CAMERA, Settings
 from vs25.control import LAWS
+from vs25.homography import ESTIMATORS
+from vs25.scenario import MEASUREMENTS
 
 # Slider ranges (GUI units).
 TRANSLATION_CM = (-50.0, 50.0, 0.1)
@@ -26,6 +28,10 @@ OFFSET_PX = (-100.0, 100.0, 1.0)
 HAND_EYE_DEG = (0.0, 20.0, 0.5)
 HAND_EYE_MM = (0.0, 50.0, 1.0)
 NOISE_PX = (0.0, 5.0, 0.1)
+BLUR_PX = (0.0, 5.0, 0.1)
+INTENSITY_NOISE = (0.0, 60.0, 1.0)  # [grey levels]
+OUTLIER_MARKS = (0, 6, 1)  # the paper's board has 7 marks, the reference point is spared
+ESTIMATOR_LABELS = {"linear": "the paper's (§4)", "dlt": "normalised DLT", "ransac": "RANSAC"}
 LAW_LABELS = {"2.5d": "2½-D (Malis et al.)", "ibvs": "IBVS (2-D)", "pbvs": "PBVS (3-D)"}
 
 
@@ -52,6 +58,14 @@ class Controls:
     hand_eye_translation_mm: viser.GuiSliderHandle
     noise_px: viser.GuiSliderHandle
     calibration: viser.GuiMarkdownHandle
+    measurement: viser.GuiDropdownHandle
+    blur_px: viser.GuiSliderHandle
+    intensity_noise: viser.GuiSliderHandle
+    outlier_marks: viser.GuiSliderHandle
+    estimator: viser.GuiDropdownHandle
+    show_decomposition: viser.GuiCheckboxHandle
+    force_other: viser.GuiCheckboxHandle
+    decomposition: viser.GuiMarkdownHandle
     show_arm: viser.GuiCheckboxHandle
     show_trajectory: viser.GuiCheckboxHandle
 
@@ -70,6 +84,11 @@ class Controls:
             self.hand_eye_rotation_deg,
             self.hand_eye_translation_mm,
             self.noise_px,
+            self.measurement,
+            self.blur_px,
+            self.intensity_noise,
+            self.outlier_marks,
+            self.estimator,
         ]
 
     def read(self) -> Settings:
@@ -88,6 +107,11 @@ class Controls:
             hand_eye_rotation_deg=float(self.hand_eye_rotation_deg.value),
             hand_eye_translation_mm=float(self.hand_eye_translation_mm.value),
             noise_px=float(self.noise_px.value),
+            measurement=str(self.measurement.value),
+            blur_px=float(self.blur_px.value),
+            intensity_noise=float(self.intensity_noise.value),
+            outlier_marks=int(round(float(self.outlier_marks.value))),
+            estimator=str(self.estimator.value),
         )
 
     def write(self, st: Settings) -> None:
@@ -108,10 +132,23 @@ class Controls:
         _set(self.hand_eye_rotation_deg, st.hand_eye_rotation_deg)
         _set(self.hand_eye_translation_mm, st.hand_eye_translation_mm)
         _set(self.noise_px, st.noise_px)
+        _set(self.measurement, st.measurement)
+        _set(self.blur_px, st.blur_px)
+        _set(self.intensity_noise, st.intensity_noise)
+        _set(self.outlier_marks, st.outlier_marks)
+        _set(self.estimator, st.estimator)
+        self.enable_for(st)
+
+    def enable_for(self, st: Settings) -> None:
+        """Grey out the controls that do nothing with st (hand–eye without an arm, the
+        rendered image's blur and noise with ideal measurement)."""
         arm = st.carrier != FREE_CAMERA
-        self.hand_eye_rotation_deg.disabled = not arm
-        self.hand_eye_translation_mm.disabled = not arm
-        self.show_arm.disabled = not arm
+        _set_disabled(self.hand_eye_rotation_deg, not arm)
+        _set_disabled(self.hand_eye_translation_mm, not arm)
+        _set_disabled(self.show_arm, not arm)
+        rendered = st.measurement == "image"
+        _set_disabled(self.blur_px, not rendered)
+        _set_disabled(self.intensity_noise, not rendered)
 
 
 def _set(handle, value) -> None:
@@ -120,6 +157,11 @@ def _set(handle, value) -> None:
         value = float(np.clip(value, handle.min, handle.max))
     if handle.value != value:
         handle.value = value
+
+
+def _set_disabled(handle, disabled: bool) -> None:
+    if handle.disabled != disabled:
+        handle.disabled = disabled
 
 
 def _slider(gui: viser.GuiApi, label: str, rng: tuple, value: float, hint: str):
@@ -172,8 +214,46 @@ def make_controls(
         he_tr = _slider(
             gui, "hand–eye trans (mm)", HAND_EYE_MM, st.hand_eye_translation_mm, "along (1,1,1)/√3"
         )
-        noise = _slider(gui, "noise σ (px)", NOISE_PX, st.noise_px, "Gaussian pixel noise")
         calibration = gui.add_markdown("")
+    with gui.add_folder("Measurement"):
+        measurement = gui.add_dropdown(
+            "Measurement",
+            MEASUREMENTS,
+            initial_value=st.measurement,
+            hint="ideal: projected points · image: rendered with OpenCV, marks extracted",
+        )
+        blur = _slider(gui, "blur σ (px)", BLUR_PX, st.blur_px, "Gaussian blur of the image")
+        intensity = _slider(
+            gui, "intensity noise (grey)", INTENSITY_NOISE, st.intensity_noise, "σ, 0–255 scale"
+        )
+        noise = _slider(gui, "noise σ (px)", NOISE_PX, st.noise_px, "Gaussian pixel noise")
+        lo, hi, step = OUTLIER_MARKS
+        outliers = gui.add_slider(
+            "outlier marks",
+            min=lo,
+            max=hi,
+            step=step,
+            initial_value=int(np.clip(st.outlier_marks, lo, hi)),
+            hint="marks moved to random pixels in every image (never the reference point)",
+        )
+        estimator = gui.add_dropdown(
+            "Estimator",
+            ESTIMATORS,
+            initial_value=st.estimator,
+            hint=" · ".join(ESTIMATOR_LABELS.values()),
+        )
+    with gui.add_folder("Decomposition"):
+        show_decomposition = gui.add_checkbox(
+            "Show decomposition",
+            initial_value=True,
+            hint="every valid (R, t/d*, n*) of H as a ghost plane and camera",
+        )
+        force_other = gui.add_checkbox(
+            "Force the other solution",
+            initial_value=False,
+            hint="use the decomposition the paper's rule rejects (from the next image on)",
+        )
+        decomposition = gui.add_markdown("")
     with gui.add_folder("View"):
         show_arm = gui.add_checkbox("Show arm", initial_value=True)
         show_trajectory = gui.add_checkbox("Show trajectory", initial_value=True)
@@ -197,6 +277,14 @@ def make_controls(
         hand_eye_translation_mm=he_tr,
         noise_px=noise,
         calibration=calibration,
+        measurement=measurement,
+        blur_px=blur,
+        intensity_noise=intensity,
+        outlier_marks=outliers,
+        estimator=estimator,
+        show_decomposition=show_decomposition,
+        force_other=force_other,
+        decomposition=decomposition,
         show_arm=show_arm,
         show_trajectory=show_trajectory,
     )

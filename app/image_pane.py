@@ -1,8 +1,10 @@
 """The virtual camera image, drawn with OpenCV the way the true camera sees the board.
 
-Pure functions of arrays: the black board and its white marks in perspective, the desired
-pixels as crosses, every point's image trajectory, the reference point ringed, the image
-border, and points outside the image flagged at the border. Images are RGB uint8.
+Pure functions of arrays: the black board and its white marks in perspective (or, with
+image measurement, the rendered camera image itself), the desired pixels as crosses, every
+point's image trajectory, the reference point ringed, the image border, points outside the
+image flagged at the border, and with image measurement the extracted blob centroids, the
+marks the tracker lost or merged and the outlier marks. Images are RGB uint8.
 """
 
 from __future__ import annotations
@@ -34,6 +36,8 @@ DESIRED_COLOR = (0, 200, 0)
 REFERENCE_COLOR = (255, 220, 0)
 FLAG_COLOR = (255, 40, 40)
 BORDER_COLOR = (255, 255, 255)
+BLOB_COLOR = (0, 230, 255)  # extracted centres of gravity
+OUTLIER_COLOR = (255, 0, 255)
 
 MARK_RADIUS_M = 0.004  # radius of a white mark on the board [m]
 BOARD_MARGIN_M = 0.02  # board edge beyond the outermost marks [m]
@@ -56,15 +60,17 @@ class Board:
     mark_radius_m: float = MARK_RADIUS_M
 
     @staticmethod
-    def around(marks: np.ndarray, margin_m: float = BOARD_MARGIN_M) -> Board:
-        """A rectangular board holding marks (n, 3), margin_m beyond the outermost ones."""
+    def around(marks: np.ndarray, mark_radius_m: float = MARK_RADIUS_M) -> Board:
+        """A rectangular board holding marks (n, 3) of radius mark_radius_m, its edge
+        max(BOARD_MARGIN_M, 2 × radius) beyond the outermost centres (as vs25.render's)."""
         marks = np.asarray(marks, dtype=float)
+        margin_m = max(BOARD_MARGIN_M, 2.0 * mark_radius_m)
         lo = marks[:, :2].min(axis=0) - margin_m
         hi = marks[:, :2].max(axis=0) + margin_m
         corners = np.array(
             [[lo[0], lo[1], 0.0], [hi[0], lo[1], 0.0], [hi[0], hi[1], 0.0], [lo[0], hi[1], 0.0]]
         )
-        return Board(marks=marks, corners=corners)
+        return Board(marks=marks, corners=corners, mark_radius_m=float(mark_radius_m))
 
     def mark_outline(self, j: int, segments: int = 24) -> np.ndarray:
         """The circle of mark j as a polygon (segments, 3) in O."""
@@ -74,14 +80,29 @@ class Board:
 
 
 @dataclass(frozen=True)
+class MarkFlags:
+    """What the image measurement said about each mark (vs25.marks.MarkMeasurement).
+
+    states (n,): ok, lost, merged, truncated or inconsistent; where_px (n, 2): where to
+    flag a mark that was not measured (its tracked prediction, NaN when unknown);
+    blobs_px (m, 2): the centre of gravity of every bright blob found."""
+
+    states: tuple[str, ...]
+    where_px: np.ndarray
+    blobs_px: np.ndarray
+
+
+@dataclass(frozen=True)
 class ImageLayers:
     """What to draw over the camera's view (each layer can be left out)."""
 
     desired_px: np.ndarray | None = None  # (n, 2) desired pixels, drawn as crosses
     trails_px: np.ndarray | None = None  # (k, n, 2) measured pixels of the images so far
-    measured_px: np.ndarray | None = None  # (n, 2) the latest measurement
+    measured_px: np.ndarray | None = None  # (n, 2) the latest measurement (NaN: not measured)
     reference_point: int | None = None  # ringed in yellow
     caption: str = ""  # one line at the top left
+    outliers: np.ndarray | None = None  # (n,) bool: measurements replaced by wrong positions
+    marks: MarkFlags | None = None  # image measurement: blobs and the marks' states
 
 
 def clip_near(points_c: np.ndarray, z_near: float = _NEAR_M) -> np.ndarray:
@@ -130,12 +151,51 @@ def draw_view(camera: Intrinsics, oMc: np.ndarray, board: Board) -> np.ndarray:
     return img
 
 
-def _cross(img: np.ndarray, p: np.ndarray, color, size: float = 7.0) -> None:
+def rendered_view(gray: np.ndarray) -> np.ndarray:
+    """The true camera's rendered image (h, w) uint8 as the pane's RGB base (h, w, 3)."""
+    return cv2.cvtColor(gray, cv2.COLOR_GRAY2RGB)
+
+
+def _cross(
+    img: np.ndarray, p: np.ndarray, color, size: float = 7.0, upright: bool = False
+) -> None:
     u, v = p
-    for du, dv in ((size, size), (size, -size)):
+    arms = ((size, 0.0), (0.0, size)) if upright else ((size, size), (size, -size))
+    for du, dv in arms:
         a = _fixed(np.array([[u - du, v - dv]]))[0]
         b = _fixed(np.array([[u + du, v + dv]]))[0]
-        cv2.line(img, tuple(a), tuple(b), color, 2, cv2.LINE_AA, _SHIFT)
+        cv2.line(img, tuple(a), tuple(b), color, 1 if upright else 2, cv2.LINE_AA, _SHIFT)
+
+
+def _text(img: np.ndarray, text: str, p: np.ndarray, color) -> None:
+    org = tuple(int(x) for x in np.clip(p, (2, 14), (img.shape[1] - 60, img.shape[0] - 4)))
+    cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, 0.45, color, 1, cv2.LINE_AA)
+
+
+def _draw_mark_flags(img: np.ndarray, flags: MarkFlags) -> None:
+    """Blob centroids as small cyan pluses; marks the tracker did not measure ringed in
+    red with their state ("3 lost", "4 merged") where tracking expected them."""
+    for p in np.asarray(flags.blobs_px, dtype=float).reshape(-1, 2):
+        _cross(img, p, BLOB_COLOR, 5.0, upright=True)
+    for j, state in enumerate(flags.states):
+        p = np.asarray(flags.where_px, dtype=float)[j]
+        if state == "ok" or not np.all(np.isfinite(p)):
+            continue
+        c = tuple(_fixed(p[None])[0])
+        cv2.circle(img, c, 16 << _SHIFT, FLAG_COLOR, 2, cv2.LINE_AA, _SHIFT)
+        _text(img, f"{j} {state}", p + np.array([18.0, -10.0]), FLAG_COLOR)
+
+
+def _draw_outliers(img: np.ndarray, measured: np.ndarray, outliers: np.ndarray) -> None:
+    """Each outlier measurement ringed in magenta with a cross and "j outlier"."""
+    for j in np.flatnonzero(np.asarray(outliers, dtype=bool)):
+        p = measured[j]
+        if not np.all(np.isfinite(p)):
+            continue
+        c = tuple(_fixed(p[None])[0])
+        cv2.circle(img, c, 10 << _SHIFT, OUTLIER_COLOR, 2, cv2.LINE_AA, _SHIFT)
+        _cross(img, p, OUTLIER_COLOR, 7.0)
+        _text(img, f"{j} outlier", p + np.array([12.0, -8.0]), OUTLIER_COLOR)
 
 
 def _flag_outside(img: np.ndarray, j: int, p: np.ndarray, behind: bool) -> None:
@@ -180,6 +240,8 @@ def draw_overlays(
         behind = np.zeros(len(measured), bool) if depths is None else np.asarray(depths) <= 0.0
         inside = camera.inside(measured) & ~behind
         for j, p in enumerate(measured):
+            if not np.all(np.isfinite(p)):
+                continue  # not measured (image measurement): the mark flags say why
             if inside[j]:
                 c = tuple(_fixed(p[None])[0])
                 cv2.circle(img, c, 4 << _SHIFT, point_color(j), -1, cv2.LINE_AA, _SHIFT)
@@ -187,6 +249,10 @@ def draw_overlays(
                     cv2.circle(img, c, 11 << _SHIFT, REFERENCE_COLOR, 2, cv2.LINE_AA, _SHIFT)
             else:
                 _flag_outside(img, j, p, bool(behind[j]))
+    if layers.marks is not None:
+        _draw_mark_flags(img, layers.marks)
+    if layers.outliers is not None and layers.measured_px is not None:
+        _draw_outliers(img, np.asarray(layers.measured_px, dtype=float), layers.outliers)
     if ref is not None and layers.desired_px is not None and 0 <= ref < len(layers.desired_px):
         c = tuple(_fixed(np.asarray(layers.desired_px, float)[ref][None])[0])
         cv2.circle(img, c, 11 << _SHIFT, REFERENCE_COLOR, 1, cv2.LINE_AA, _SHIFT)
@@ -211,8 +277,11 @@ def draw_virtual_image(
     oMc: np.ndarray,
     board: Board,
     layers: ImageLayers,
+    rendered: np.ndarray | None = None,
 ) -> np.ndarray:
-    """The full pane: the camera's view of the board at oMc with the overlays on top."""
-    img = draw_view(camera, oMc, board)
+    """The full pane: the camera's view of the board at oMc with the overlays on top; the
+    view is the rendered camera image `rendered` (h, w) uint8 when given (image
+    measurement), else drawn here."""
+    img = draw_view(camera, oMc, board) if rendered is None else rendered_view(rendered)
     depths = points_in_camera(oMc, board.marks)[:, 2]
     return draw_overlays(img, camera, layers, depths)

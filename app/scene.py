@@ -16,7 +16,7 @@ import trimesh
 import viser
 import viser.transforms as vtf
 
-from app.image_pane import MARK_RADIUS_M, Board
+from app.image_pane import Board
 from vs25.camera import Intrinsics
 
 # The free-flying camera's world: the board on a 30 cm table, O's z pointing down.
@@ -105,6 +105,7 @@ class LabScene:
             np.asarray(wMo, float).tobytes(),
             board.corners.tobytes(),
             board.marks.tobytes(),
+            board.mark_radius_m,
             camera,
             np.asarray(desired_pose, float).tobytes(),
             robot_base,
@@ -132,7 +133,7 @@ class LabScene:
         for j, p in enumerate(board.marks):
             sc.add_cylinder(
                 f"/task/target/mark{j}",
-                radius=MARK_RADIUS_M,
+                radius=board.mark_radius_m,
                 height=0.0008,
                 color=(250, 250, 250),
                 position=(float(p[0]), float(p[1]), -0.0004),

@@ -37,6 +37,11 @@ class Settings:
     hand_eye_rotation_deg: float  # magnitude, along (1, 1, 1)/√3
     hand_eye_translation_mm: float  # magnitude, along (1, 1, 1)/√3
     noise_px: float  # σ of the Gaussian pixel noise
+    measurement: str = "ideal"  # "ideal" projected points or "image" (rendered, extracted)
+    blur_px: float = 0.0  # σ of the rendered image's Gaussian blur [px]
+    intensity_noise: float = 0.0  # σ of the rendered image's Gaussian noise [grey levels]
+    outlier_marks: int = 0  # marks replaced by wrong positions in every image
+    estimator: str = "linear"  # homography estimator: linear, dlt, ransac
 
     def with_changes(self, **changes: object) -> Settings:
         return replace(self, **changes)
@@ -69,6 +74,11 @@ def settings_from_scenario(s: Scenario, preset: str) -> Settings:
         hand_eye_rotation_deg=round(float(np.linalg.norm(s.hand_eye_rotation_error_deg)), 2),
         hand_eye_translation_mm=round(float(np.linalg.norm(s.hand_eye_translation_error_mm)), 2),
         noise_px=s.noise_px,
+        measurement=s.measurement,
+        blur_px=s.blur_px,
+        intensity_noise=s.intensity_noise,
+        outlier_marks=round(s.outlier_fraction * len(s.target_points)),
+        estimator=s.estimator,
     )
 
 
@@ -82,6 +92,12 @@ def scenario_from_settings(base: Scenario, st: Settings) -> Scenario:
     """base with every control's value applied, validated (ValueError on a bad value)."""
     if st.focal_error_pct <= -100.0:
         raise ValueError(f"focal error must be > -100 %, got {st.focal_error_pct:g} %.")
+    n = len(base.target_points)
+    if not 0 <= st.outlier_marks <= n - 1:
+        raise ValueError(
+            f"outlier marks must be between 0 and {n - 1} (the reference point is spared), "
+            f"got {st.outlier_marks}."
+        )
     return base.with_changes(
         law=st.law,
         robot=None if st.carrier == FREE_CAMERA else st.carrier,
@@ -99,6 +115,11 @@ def scenario_from_settings(base: Scenario, st: Settings) -> Scenario:
             float(x) for x in st.hand_eye_translation_mm * HAND_EYE_AXIS
         ),
         noise_px=float(st.noise_px),
+        measurement=st.measurement,
+        blur_px=float(st.blur_px),
+        intensity_noise=float(st.intensity_noise),
+        outlier_fraction=st.outlier_marks / n,
+        estimator=st.estimator,
     )
 
 

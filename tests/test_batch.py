@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from vs25.analytic_decomposition import decompose_inria
 from vs25.batch import STATUSES, make_batch, run_batch, run_laws
-from vs25.batch_estimation import decompose_inria
 from vs25.errors import InputError
 from vs25.presets import load_scenario
 from vs25.sampling import optical_axis_poses, random_visible_poses

@@ -85,3 +85,22 @@ def test_near_pure_rotation_has_no_jump(paper) -> None:
         previous = e.thetau
         assert e.r > 0
     assert e.pose.pure_rotation
+
+
+def test_translation_along_the_normal_where_opencv_returns_nan(paper) -> None:
+    """Turning about the optical axis while backing off (t ∥ n*): rounding makes a minor of
+    HᵀH − I slightly negative and OpenCV's normals NaN; the clamped analytical method
+    still gives the true pose, and the run converges."""
+    from vs25.sampling import optical_axis_poses
+    from vs25.simulation import run
+
+    oMc = optical_axis_poses(paper, np.array([160.0]), np.array([0.40])).reshape(4, 4)
+    R, t, n = truth(paper, oMc)
+    H = homography_from_pose(R, t, n, 1.0)
+    Hn = H / np.linalg.svd(H)[1][1]
+    _, _, _, ns = cv2.decomposeHomographyMat(Hn, np.eye(3))
+    assert not np.isfinite(np.hstack(ns)).all()  # the case this test is about
+    desired = normalised_points(paper, paper.desired_pose)
+    cands = decompose_homography(H, desired, normalised_points(paper, oMc))
+    assert min(np.abs(c.R - R).max() + np.abs(c.n_star - n).max() for c in cands) < 1e-6
+    assert run(paper.with_changes(initial_pose=oMc)).status == "converged"

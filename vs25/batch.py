@@ -34,7 +34,7 @@ from vs25.camera import Intrinsics
 from vs25.control import LAWS
 from vs25.errors import InputError
 from vs25.scenario import Scenario
-from vs25.simulation import _RUNAWAY_FACTOR
+from vs25.simulation import RUNAWAY_FACTOR
 
 # Status codes; STATUSES[code] is the word of vs25/simulation.py (plus running, cancelled).
 STATUSES = (
@@ -266,7 +266,7 @@ def run_batch(
     controller = make_law(batch, law, desired_px)
 
     poses = batch.initial_poses.copy()
-    runaway = _RUNAWAY_FACTOR * np.maximum(np.abs(poses[:, 2, 3]), abs(float(s.desired_pose[2, 3])))
+    runaway = RUNAWAY_FACTOR * np.maximum(np.abs(poses[:, 2, 3]), abs(float(s.desired_pose[2, 3])))
     status = np.zeros(N, dtype=int)
     iterations = np.zeros(N, dtype=int)
     final_err = np.full(N, np.nan)

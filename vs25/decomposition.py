@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from vs25.analytic_decomposition import decompose_inria
 from vs25.errors import DegenerateInput
 
 _EYE3 = np.eye(3)
@@ -117,6 +118,15 @@ def decompose_with_desired_sum(
         prior = _OPTICAL_AXIS if normal_prior is None else normal_prior
         return [with_known_normal(Hn, prior)]
     N = np.concatenate(ns, axis=1)  # (3, k): one normal a column
+    if not np.isfinite(N).all():
+        # OpenCV took the square root of a minor that rounding made slightly negative
+        # (t ∥ n*, e.g. turning about the optical axis while backing off): the same
+        # analytical method with the minors clamped at 0, as the batch runs use.
+        R4, t4, n4, _ = decompose_inria(Hn[None])
+        Rs = tuple(R4[0])
+        ts = tuple(t4[0][:, :, None])
+        ns = tuple(n4[0][:, :, None])
+        N = n4[0].T.copy()
     keep = visible_candidates(Rs, ns, N, desired_h, current_h)
     if len(keep) == 0:
         # Near the goal, image noise can outweigh the translation's share of H: then no

@@ -42,7 +42,7 @@ STATUS_WORDS = {
 }
 
 # A camera farther than this factor × max(initial, desired) distance to the plane has run away.
-_RUNAWAY_FACTOR = 10.0
+RUNAWAY_FACTOR = 10.0
 
 
 def make_controller(scenario: Scenario, desired_px: np.ndarray) -> Controller:
@@ -143,7 +143,7 @@ class Simulation:
         self.status: str | None = None
         self.message = ""
         d0 = abs(float(self.carrier.camera_pose()[2, 3]))
-        self._runaway_distance = _RUNAWAY_FACTOR * max(d0, abs(float(scenario.desired_pose[2, 3])))
+        self._runaway_distance = RUNAWAY_FACTOR * max(d0, abs(float(scenario.desired_pose[2, 3])))
 
     @property
     def finished(self) -> bool:
