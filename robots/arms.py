@@ -46,7 +46,7 @@ class ArmSpec:
     srdf: str | None
     flange: str  # Pinocchio frame the camera is bolted to
     home: tuple[float, ...]  # joint angles (rad) of the actuated joints, camera looking down
-    eMc: np.ndarray = field(repr=False)  # noqa: N815  default hand-eye pose (4, 4) in the flange
+    eMc: np.ndarray = field(repr=False)  # default hand-eye pose (4, 4) in the flange
     locked: tuple[tuple[str, float], ...] = ()  # gripper joints and their fixed values
     description: str = ""
 
@@ -140,7 +140,7 @@ class Arm:
     flange: str
     joint_names: tuple[str, ...]  # actuated joints, in Pinocchio's order
     q_home: np.ndarray = field(repr=False)  # (nq,) camera looking down, mid-workspace
-    eMc_default: np.ndarray = field(repr=False)  # noqa: N815  (4, 4) camera in the flange
+    eMc_default: np.ndarray = field(repr=False)  # (4, 4) camera in the flange
     limits: JointLimits = field(repr=False)
     velocity_limit: np.ndarray = field(repr=False)  # (nv,) rad/s, from the URDF
     urdf_path: str = ""

@@ -26,7 +26,7 @@ class GeometryPlacement(NamedTuple):
     name: str
     mesh_path: str  # absolute path of the mesh file (.stl, .dae, ...)
     scale: np.ndarray  # (3,) mesh scale
-    wMg: np.ndarray  # noqa: N815  (4, 4) pose of the geometry in the world
+    wMg: np.ndarray  # (4, 4) pose of the geometry in the world
     color: tuple[float, float, float, float] | None  # rgba from the URDF material, or None
     shape: str  # "mesh", "box", "cylinder", "sphere", "capsule" or the coal class name
     dimensions: tuple[float, ...]  # box (lx, ly, lz); cylinder, capsule (r, length); sphere (r,)

@@ -24,7 +24,7 @@ class HandEyeError(NamedTuple):
 
     rotation_deg: np.ndarray  # (3,) θu of ΔM's rotation, degrees
     translation_mm: np.ndarray  # (3,) ΔM's translation, millimetres
-    cMc_believed: np.ndarray  # noqa: N815  (4, 4) ΔM, the believed camera ĉ in c
+    cMc_believed: np.ndarray  # (4, 4) ΔM, the believed camera ĉ in c
 
 
 def _as_vector(value: np.ndarray | float, name: str, unit: str) -> np.ndarray:
