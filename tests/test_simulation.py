@@ -111,8 +111,11 @@ def test_rotation_180_defeats_every_ibvs_variant() -> None:
 def test_200_random_starts_in_the_half_space() -> None:
     """The paper's claim: 2½-D converges from the whole half space in front of the board.
 
-    With the 640×480 image, some starts end with a mark (never the one the law steers)
-    crossing the border while the image turns; in an unbounded image every start converges.
+    It holds for the law: in an unbounded image every start converges. In the 640×480
+    image some runs end with a mark crossing the border while the image turns; a wrong d̂*
+    makes most of them, through the tracking error of the rotation's compensation (§4's
+    last paragraph): with the exact d* about 98 % of these starts converge, with d̂* drawn
+    in [0.5, 2] × d* about 72 %.
     """
     base = load_scenario("paper", {"max_iterations": 2000})
     rng = np.random.default_rng(1)
