@@ -110,7 +110,7 @@ class Controls:
             measurement=str(self.measurement.value),
             blur_px=float(self.blur_px.value),
             intensity_noise=float(self.intensity_noise.value),
-            outlier_marks=int(round(float(self.outlier_marks.value))),
+            outlier_marks=round(float(self.outlier_marks.value)),
             estimator=str(self.estimator.value),
         )
 

@@ -209,7 +209,9 @@ class DecompositionGhosts:
             )
         )
         self.labels.append(
-            self.scene.add_label(f"{root}/label", SLOT_NAMES[i], visible=False, font_screen_scale=0.8)
+            self.scene.add_label(
+                f"{root}/label", SLOT_NAMES[i], visible=False, font_screen_scale=0.8
+            )
         )
         self._colors.append(color)
 
@@ -235,7 +237,8 @@ class DecompositionGhosts:
                 wMp = wMo @ g.plane_oMp
                 seg = self._segments @ wMp[:3, :3].T + wMp[:3, 3]
                 self.planes[i].points = seg.astype(np.float32)
-            self.labels[i].text = f"{SLOT_NAMES[i]}{' (used)' if g.chosen else ''}  n* {_vec(g.n_star)}"
+            used = " (used)" if g.chosen else ""
+            self.labels[i].text = f"{SLOT_NAMES[i]}{used}  n* {_vec(g.n_star)}"
             self.labels[i].position = wMc[:3, 3]
             _show(self.planes[i], g.plane_oMp is not None)
             _show(self.cameras[i], True)

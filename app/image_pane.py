@@ -156,9 +156,7 @@ def rendered_view(gray: np.ndarray) -> np.ndarray:
     return cv2.cvtColor(gray, cv2.COLOR_GRAY2RGB)
 
 
-def _cross(
-    img: np.ndarray, p: np.ndarray, color, size: float = 7.0, upright: bool = False
-) -> None:
+def _cross(img: np.ndarray, p: np.ndarray, color, size: float = 7.0, upright: bool = False) -> None:
     u, v = p
     arms = ((size, 0.0), (0.0, size)) if upright else ((size, size), (size, -size))
     for du, dv in arms:

@@ -51,8 +51,7 @@ def numbers_markdown(panel: Panel, estimate: Estimate | None, k: int | None) -> 
             + ")"
         )
         lines.append(
-            f"r = d/d* = **{nb.r:.{DIGITS}f}** · det H = **{nb.det_H:.{DIGITS}f}** "
-            "(equal: σ₂ = 1)"
+            f"r = d/d* = **{nb.r:.{DIGITS}f}** · det H = **{nb.det_H:.{DIGITS}f}** (equal: σ₂ = 1)"
         )
         lines.append(
             f"n* = {_vec(nb.n_star)} ({nb.candidates} valid solution"
@@ -63,8 +62,10 @@ def numbers_markdown(panel: Panel, estimate: Estimate | None, k: int | None) -> 
         lines.append(f"γ = {nb.gamma:.4f} · cond(M_v) = {nb.cond_Mv:.3g}")
     st = panel.stability
     if st is None:
-        lines.append("stability: *no calibration model to test for this law* (PBVS, or IBVS "
-                     "with the true depths)")
+        lines.append(
+            "stability: *no calibration model to test for this law* (PBVS, or IBVS "
+            "with the true depths)"
+        )
     else:
         word = (
             "<span style='color:green'>**stable**</span>: all real parts > 0"

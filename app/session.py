@@ -3,8 +3,9 @@ runs them.
 
 GUI callbacks (viser's thread pool) only queue a command or raise a flag; the session's
 own thread applies them, steps the simulation at the chosen rate (dt and speed) and
-redraws the image, scene, plots and status at `frame_rate` Hz. Every failure becomes the
-status line; the loop never dies.
+redraws the image, scene, plots and status at `frame_rate` Hz, and the live numbers at
+most `numbers_panel.RATE_HZ` times a second. Every failure becomes the status line; the
+loop never dies.
 """
 
 from __future__ import annotations
@@ -24,7 +25,9 @@ import viser
 
 from app.carriers import make_carrier
 from app.controls import Controls, make_controls
-from app.image_pane import Board, ImageLayers, draw_virtual_image
+from app.decomposition_view import DecompositionGhosts, decomposition_note, ghosts
+from app.image_pane import Board, ImageLayers, MarkFlags, draw_virtual_image
+from app.numbers_panel import RATE_HZ, NumbersPanel, numbers_markdown
 from app.plots import LabPlots, PlotHistory
 from app.scene import FREE_CAMERA_wMo, LabScene
 from app.settings import (
@@ -36,8 +39,12 @@ from app.settings import (
     settings_from_scenario,
 )
 from vs25.camera import project
+from vs25.diagnostics import Panel
+from vs25.diagnostics import panel as diagnostics_panel
 from vs25.lie import exp_so3, log_so3, make_pose
+from vs25.marks import OK
 from vs25.presets import PRESETS
+from vs25.render import BoardRenderer
 from vs25.scenario import Scenario
 from vs25.simulation import STATUS_WORDS, Simulation, Step
 
@@ -54,7 +61,7 @@ LAB_STATUS_WORDS = {
 }
 ERROR_WORDS = frozenset(
     {"invalid", "unreachable", "error", "features_left_image", "diverged", "singular"}
-    | {"estimation_failed", "joint_limit", "max_iterations"}
+    | {"estimation_failed", "marks_lost", "joint_limit", "max_iterations"}
 )
 MAX_STEPS_PER_FRAME = 200  # a frame never processes more images than this
 STEP_TIME_BUDGET_S = 0.02  # ... nor spends longer than this stepping
@@ -125,6 +132,17 @@ class Session:
         self._view_dirty = True
         self._mesh_kind = "collision" if config.light_meshes else "visual"
         self._mesh_note = ""
+        self._force_changed = threading.Event()
+        self._numbers_text = numbers_markdown(Panel(None, None), None, None)
+        self._numbers_k: int | None = None  # the image the numbers describe
+        self._numbers_at = 0.0  # when they were last computed (perf_counter)
+        self._image_k = -1  # the image whose rendering sim.last_image is
+        self._last_image: np.ndarray | None = None
+        self._display_renderer: BoardRenderer | None = None  # the pane before the first image
+        self._display_rng = np.random.default_rng(0)  # its intensity noise (not the run's)
+        self._ghost_key: tuple | None = None
+        self._centre_xy = np.zeros(2)  # the board's centre in the desired image (normalised)
+        self._d_star = 0.2  # the true d* [m]
 
         presets = list(PRESETS)
         if self.preset not in presets:
@@ -140,7 +158,10 @@ class Session:
         self._plots_tab = self.panel.add_tab("Plots", viser.Icon.CHART_LINE)
         with self._plots_tab:
             self.plots = LabPlots(gui, len(self.base.target_points))
+        with self.panel.add_tab("Numbers", viser.Icon.CALCULATOR):
+            self.numbers = NumbersPanel(gui)
         self.panel.dock_right()
+        self.ghosts = DecompositionGhosts(scene)
         self._wire()
         self._rebuild()
         self._thread = threading.Thread(target=self._loop, name=f"vs25-{name}", daemon=True)
@@ -164,8 +185,13 @@ class Session:
 
         @c.show_arm.on_update
         @c.show_trajectory.on_update
+        @c.show_decomposition.on_update
         def _(_event: viser.GuiEvent) -> None:
             self._view_dirty = True
+
+        @c.force_other.on_update
+        def _(_event: viser.GuiEvent) -> None:
+            self._force_changed.set()
 
     def command(self, name: str, arg: Any = None) -> None:
         """Queue a command: run, pause, step, reset, preset (arg: its name)."""
@@ -193,7 +219,11 @@ class Session:
             if self._settings_changed.is_set():
                 self._settings_changed.clear()
                 self._rebuild()
+            if self._force_changed.is_set():
+                self._force_changed.clear()
+                self._apply_forced()
             stepped = self._advance(start)
+            self._refresh_numbers(start)
             changed = stepped or self._view_dirty or self.running  # running: motion between images
             self._view_dirty = False
             if changed:
@@ -270,6 +300,16 @@ class Session:
         self.scenario = scenario
         self.sim = sim
         self.last_valid = st
+        self.controls.enable_for(st)
+        self._apply_forced()
+        self._image_k, self._last_image = -1, sim.last_image  # the taught image's
+        self._display_renderer = (
+            BoardRenderer(scenario.target_points[:, :2], scenario.mark_radius)
+            if scenario.measurement == "image"
+            else None
+        )
+        self._numbers_k = None
+        self._numbers_text = numbers_markdown(Panel(None, None), None, None)
         n = len(scenario.target_points)
         self.history = PlotHistory(n, scenario.reference_point)
         if n != self.plots.n_points:
@@ -286,10 +326,17 @@ class Session:
         carrier = sim.carrier
         wMo = getattr(carrier, "wMo", None)
         wMo = FREE_CAMERA_wMo if wMo is None else np.asarray(wMo)
-        self.board = Board.around(scenario.target_points)
+        self.board = Board.around(scenario.target_points, scenario.mark_radius)
         self.scene.set_task(
             wMo, self.board, scenario.camera, scenario.desired_pose, scenario.robot is not None
         )
+        lo = self.board.corners[:, :2].min(axis=0)
+        hi = self.board.corners[:, :2].max(axis=0)
+        self.ghosts.set_task((hi - lo) / 2.0, scenario.camera)
+        self._ghost_key = None
+        centre = project(scenario.camera, scenario.desired_pose, np.array([[*(lo + hi) / 2, 0.0]]))
+        self._centre_xy = scenario.controller_camera.to_normalised(centre.pixels_px)[0]
+        self._d_star = abs(float(scenario.desired_pose[2, 3]))  # C* to the plane z = 0 of O
         if scenario.robot is None:
             self.scene.set_arm(None, None)
             return
@@ -333,7 +380,27 @@ class Session:
             return False
         if step is not None:
             self.history.append(step)
+            if self.sim.last_image is not self._last_image:  # this image was rendered
+                self._image_k, self._last_image = step.k, self.sim.last_image
         return step is not None
+
+    def _apply_forced(self) -> None:
+        """Give the estimator the "force the other solution" choice (from the next image)."""
+        estimator = None if self.sim is None else self.sim.estimator
+        if estimator is not None:
+            estimator.forced_index = 1 if self.controls.force_other.value else None
+        self._view_dirty = True
+
+    def _refresh_numbers(self, now: float) -> None:
+        """Recompute the live numbers when a new image came and 1/RATE_HZ has passed."""
+        sim = self.sim
+        k = len(sim.steps) - 1 if sim is not None and sim.steps else None
+        if k is None or k == self._numbers_k or now - self._numbers_at < 1.0 / RATE_HZ:
+            return
+        self._numbers_at = now
+        self._numbers_k = k
+        self._numbers_text = numbers_markdown(diagnostics_panel(sim), sim.steps[-1].estimate, k)
+        self._view_dirty = True
 
     def _advance(self, now: float) -> bool:
         """Step as many images as real time × speed allows since the last frame."""
@@ -387,12 +454,15 @@ class Session:
             "status": self.status,
             "show_arm": bool(self.controls.show_arm.value),
             "show_trajectory": bool(self.controls.show_trajectory.value),
+            "show_decomposition": bool(self.controls.show_decomposition.value),
+            "forced": bool(self.controls.force_other.value),
+            "numbers": self._numbers_text,
         }
         if sim is None:
             return out
         s = sim.scenario
-        if sim.steps:
-            last = sim.steps[-1]
+        last = sim.steps[-1] if sim.steps else None
+        if last is not None:
             pose, measured, q = last.pose, last.points_px, last.q
             if self.running and not sim.finished:
                 # Between images the camera follows the held twist: show it on its way.
@@ -402,7 +472,22 @@ class Session:
             pose = sim.carrier.camera_pose()
             measured = project(s.camera, pose, s.target_points).pixels_px
             q = getattr(sim.carrier, "q", None)
+        rendered, flags = None, None
+        if s.measurement == "image":
+            if last is not None and self._image_k == last.k and sim.last_marks is not None:
+                rendered = sim.last_image  # a fresh array every image: safe to share
+                flags = _mark_flags(sim.last_marks, s, last.pose)
+            else:  # before the first image (or a pose the run did not render): draw it here
+                rendered = self._display_renderer.render(
+                    s.camera, pose, s.blur_px, s.intensity_noise, self._display_rng
+                )
+                measured = None if last is None else measured
         out.update(
+            rendered=rendered,
+            flags=flags,
+            outliers=None if last is None else last.outliers,
+            estimate=None if last is None else last.estimate,
+            estimate_k=None if last is None else last.k,
             q=q,
             scenario=s,
             pose=pose,
@@ -421,9 +506,13 @@ class Session:
         c = self.controls
         with self._atomic():
             c.status.content = status.markdown()
+            self.numbers.show(frame["numbers"])
             self.scene.set_arm_visible(frame["show_arm"])
             self.scene.set_trajectory_visible(frame["show_trajectory"])
             if "scenario" not in frame:
+                self.ghosts.update(self.scene.wMo, [], False)
+                self._ghost_key = None
+                _set_content(c.decomposition, decomposition_note(None, frame["forced"]))
                 return
             s: Scenario = frame["scenario"]
             caption = f"k = {status.iteration}  {status.word}"
@@ -437,7 +526,10 @@ class Session:
                     measured_px=frame["measured"],
                     reference_point=s.reference_point,
                     caption=caption,
+                    outliers=frame["outliers"],
+                    marks=frame["flags"],
                 ),
+                rendered=frame["rendered"],
             )
             c.image.image = img
             small = cv2.resize(img, FRUSTUM_IMAGE_SIZE, interpolation=cv2.INTER_AREA)
@@ -446,6 +538,23 @@ class Session:
             if frame["arm"] is not None:
                 self.scene.update_arm(frame["arm"])
             self.plots.update(frame["history"])
+            self._push_decomposition(frame)
+
+    def _push_decomposition(self, frame: dict[str, Any]) -> None:
+        """The ghosts and the Decomposition note, sent only when the estimate changed."""
+        estimate = frame["estimate"]
+        key = (id(estimate), frame["estimate_k"], frame["show_decomposition"], frame["forced"])
+        if key == self._ghost_key:
+            return
+        self._ghost_key = key
+        s: Scenario = frame["scenario"]
+        items = (
+            []
+            if estimate is None
+            else ghosts(estimate, s.desired_pose, self._d_star, self._centre_xy)
+        )
+        self.ghosts.update(self.scene.wMo, items, frame["show_decomposition"])
+        _set_content(self.controls.decomposition, decomposition_note(estimate, frame["forced"]))
 
     # -- lifetime -----------------------------------------------------------------------
     def close(self) -> None:
@@ -466,6 +575,21 @@ class Session:
             time.sleep(0.02)
         with self.lock:
             return predicate(self)
+
+
+def _set_content(handle: viser.GuiMarkdownHandle, text: str) -> None:
+    if handle.content != text:
+        handle.content = text
+
+
+def _mark_flags(marks: Any, s: Scenario, oMc: np.ndarray) -> MarkFlags:
+    """The overlay's view of a MarkMeasurement: a mark that was not measured is flagged
+    where tracking predicted it (at the first image, where the true camera projects it)."""
+    where = marks.predicted_px
+    if where is None:
+        where = project(s.camera, oMc, s.target_points).pixels_px
+    where = np.where(np.array([st == OK for st in marks.states])[:, None], np.nan, where)
+    return MarkFlags(marks.states, where, marks.blobs.centroids_px)
 
 
 def _between(

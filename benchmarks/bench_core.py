@@ -8,22 +8,21 @@ from __future__ import annotations
 
 import argparse
 import json
-import statistics
-import time
+
+from timing import median_time
 
 from vs25.presets import load_scenario
 from vs25.simulation import Simulation, run
 
 
-def median_time(fn, repeat: int, number: int) -> float:
-    """Median over `repeat` batches of the mean time of one call, in seconds."""
-    samples = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        for _ in range(number):
-            fn()
-        samples.append((time.perf_counter() - t0) / number)
-    return statistics.median(samples)
+def core_step_seconds() -> float:
+    """Median time of one 2½-D iteration on a mid-run image of the `paper` run."""
+    sim = Simulation(load_scenario("paper"))
+    for _ in range(10):  # a mid-run image: two valid decompositions, no special case
+        sim.step()
+    points_px = sim.steps[-1].points_px
+    controller = sim.controller
+    return median_time(lambda: controller.compute(points_px), repeat=15, number=2000)
 
 
 def main() -> None:
@@ -32,12 +31,7 @@ def main() -> None:
     args = parser.parse_args()
 
     scenario = load_scenario("paper")
-    sim = Simulation(scenario)
-    for _ in range(10):  # a mid-run image: two valid decompositions, no special case
-        sim.step()
-    points_px = sim.steps[-1].points_px
-    controller = sim.controller
-    step_s = median_time(lambda: controller.compute(points_px), repeat=15, number=2000)
+    step_s = core_step_seconds()
     run_s = median_time(lambda: run(scenario), repeat=7, number=3)
     iterations = run(scenario).iterations
     numbers = {

@@ -9,15 +9,16 @@ from __future__ import annotations
 
 import argparse
 import json
-import statistics
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from bench_core import core_step_seconds
+from timing import median_time
 
 from robots import ARM_NAMES, build_arm_carrier
 from robots.carrier import CORRECTIONS, SUBSTEPS
@@ -30,13 +31,7 @@ TWIST = np.array([0.002, -0.0015, 0.003, 0.01, -0.02, 0.015])  # small: stays in
 
 
 def _median_us(fn, repeats: int, batch: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        for _ in range(batch):
-            fn()
-        times.append((time.perf_counter() - t0) / batch)
-    return 1e6 * statistics.median(times)
+    return 1e6 * median_time(fn, repeats, batch)
 
 
 def bench_arm(name: str, repeats: int = 15, batch: int = 200) -> dict:
@@ -71,6 +66,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--arms", nargs="*", default=list(ARM_NAMES), choices=ARM_NAMES)
     args = parser.parse_args(argv)
     results = {name: bench_arm(name) for name in args.arms}
+    core_us = 1e6 * core_step_seconds()
     if args.json:
         print(
             json.dumps(
@@ -80,6 +76,7 @@ def main(argv: list[str] | None = None) -> None:
                     "substeps_per_move": SUBSTEPS,
                     "corrections_per_move": CORRECTIONS,
                     "arms": results,
+                    "core_step_us": core_us,
                 }
             )
         )
@@ -87,6 +84,7 @@ def main(argv: list[str] | None = None) -> None:
     print(f"{'arm':8s} {'nv':>3s} {'step µs':>9s} {'move µs':>9s}")
     for name, r in results.items():
         print(f"{name:8s} {r['nv']:3d} {r['step_us']:9.1f} {r['move_us']:9.1f}")
+    print(f"beside the core's 2½-D iteration (estimation + decomposition + law): {core_us:.1f} µs")
 
 
 if __name__ == "__main__":

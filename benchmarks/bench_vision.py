@@ -9,26 +9,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import statistics
-import time
 
 import numpy as np
+from timing import median_time
 
 from vs25.marks import MarkTracker, detect_blobs
 from vs25.presets import load_scenario
 from vs25.render import BoardRenderer
 from vs25.simulation import run
-
-
-def median_time(fn, repeat: int, number: int) -> float:
-    """Median over `repeat` batches of the mean time of one call, in seconds."""
-    samples = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        for _ in range(number):
-            fn()
-        samples.append((time.perf_counter() - t0) / number)
-    return statistics.median(samples)
 
 
 def main() -> None:
