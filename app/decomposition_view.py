@@ -1,14 +1,16 @@
 """The homography's decompositions in the 3-D scene: every valid (R, t/d*, n*) of the latest
 image as a ghost plane and a ghost camera, the one the controller uses highlighted.
 
-Every candidate lives in the desired camera's frame C* (where the estimate is expressed)
-and is scaled with the TRUE d* (the image gives only t/d*; the controller's d̂* never enters
-the estimate, so using it would move the ghosts without changing anything the controller
-knows): the ghost plane is n*ᵀX = d* in C*, drawn as the board's rectangle centred where
-the desired camera's ray through the board's centre meets it, with its normal; the ghost
-camera is c*Mc = [Rᵀ | −Rᵀ t], t = d* · (t/d*). With a perfect calibration the chosen
-ghosts sit on the real board and camera; the other solution explains the same image with
-a tilted plane and a camera elsewhere.
+Every candidate lives in the desired camera's frame C* (where the estimate is expressed).
+The image fixes only t/d*, so a scale has to be chosen: each solution's plane is made to
+pass through the board's centre at its TRUE depth Z_c in C* (on the controller's ray
+(x̂, ŷ, 1) through the centre's desired pixel), i.e. d_k = n*_kᵀ (Z_c x̂, Z_c ŷ, Z_c). For the
+right solution d_k is the true d* (so its ghosts sit on the real board and camera when
+the calibration is perfect); the other one explains the same image with a plane tilted
+about the board's centre and a camera elsewhere. (Scaling both with the true d* would put
+the wrong plane d*/cos inside the table, out of sight; the controller's d̂* never enters
+the estimate.) The ghost plane is n*_kᵀX = d_k drawn as the board's rectangle with its
+normal; the ghost camera is c*Mc = [Rᵀ | −Rᵀ t], t = d_k · (t/d*).
 """
 
 from __future__ import annotations
@@ -48,42 +50,39 @@ class Ghost:
     pure_rotation: bool
 
 
-def plane_frame_in_desired(n_star: np.ndarray, d_star: float, centre_xy: np.ndarray):
-    """c*Mp (4, 4): the plane n*ᵀX = d* in C*, its origin where the ray (x, y, 1) through
-    centre_xy (2,) meets it, x axis along C*'s x projected on the plane; None when the ray
-    is (nearly) parallel to the plane or meets it behind C*."""
+def plane_frame_in_desired(n_star: np.ndarray, centre_cd: np.ndarray) -> np.ndarray | None:
+    """c*Mp (4, 4): the plane of normal n_star (3,) through centre_cd (3,) in C*, its
+    origin there, x axis along C*'s x projected on the plane; None when C* is (nearly) in
+    the plane or behind it (n*ᵀ centre ≤ 0)."""
     n = np.asarray(n_star, dtype=float) / np.linalg.norm(n_star)
-    m = np.array([centre_xy[0], centre_xy[1], 1.0])
-    along = float(n @ m)
-    if along < 1e-3:
+    if float(n @ centre_cd) < 1e-3 * float(np.linalg.norm(centre_cd)):
         return None
     x = np.array([1.0, 0.0, 0.0]) - n[0] * n
     if np.linalg.norm(x) < 1e-6:
         x = np.array([0.0, 1.0, 0.0]) - n[1] * n
     x /= np.linalg.norm(x)
-    return make_pose(np.column_stack([x, np.cross(n, x), n]), d_star * m / along)
+    return make_pose(np.column_stack([x, np.cross(n, x), n]), np.asarray(centre_cd, float))
 
 
-def camera_in_desired(pose: PartialPose, d_star: float) -> np.ndarray:
-    """c*Mc (4, 4) of a decomposition (R = cRc*, t/d* = c t_c*/d*) scaled by d*."""
+def camera_in_desired(pose: PartialPose, d: float) -> np.ndarray:
+    """c*Mc (4, 4) of a decomposition (R = cRc*, t/d* = c t_c*/d*) at the scale d (m)."""
     R = pose.R
-    t = d_star * np.asarray(pose.t_over_d, dtype=float)
+    t = d * np.asarray(pose.t_over_d, dtype=float)
     return make_pose(R.T, -R.T @ t)
 
 
-def ghosts(
-    estimate: Estimate, desired_pose: np.ndarray, d_star: float, centre_xy: np.ndarray
-) -> list[Ghost]:
+def ghosts(estimate: Estimate, desired_pose: np.ndarray, centre_cd: np.ndarray) -> list[Ghost]:
     """The ghosts of every candidate of `estimate`, placed from the desired camera oMc*
-    desired_pose (4, 4) with the true distance d_star (m); centre_xy (2,): the board's
-    centre in the desired image, normalised with the controller's camera."""
+    desired_pose (4, 4); centre_cd (3,): the board's centre in C* as the controller sees
+    it (its ray through the centre's desired pixel, at the true depth) [m]."""
     out = []
     used = chosen_index(estimate)
     for i, c in enumerate(estimate.candidates):
-        cdMp = plane_frame_in_desired(c.n_star, d_star, centre_xy)
+        cdMp = plane_frame_in_desired(c.n_star, centre_cd)
+        d = float(np.asarray(c.n_star, dtype=float) @ centre_cd)  # this solution's d*
         out.append(
             Ghost(
-                oMc=desired_pose @ camera_in_desired(c, d_star),
+                oMc=desired_pose @ camera_in_desired(c, d if d > 0.0 else 0.0),
                 plane_oMp=None if cdMp is None else desired_pose @ cdMp,
                 n_star=np.asarray(c.n_star, dtype=float),
                 chosen=i == used,
@@ -126,21 +125,24 @@ def rotation_warning(estimate: Estimate | None) -> str:
 
 
 def decomposition_note(estimate: Estimate | None, forced: bool) -> str:
-    """The Decomposition folder's markdown: how many solutions, which one is used, and
-    the pure-rotation warning."""
+    """The Decomposition folder's markdown: the valid solutions with their n*, which one is
+    used and why, and the pure-rotation warning."""
     if estimate is None:
         return "*no image processed yet: the decomposition appears with the first image*"
     gs = estimate.candidates
     chosen = chosen_index(estimate)
     rule = (
-        "forced: the solution the paper's rule rejects"
+        "forced: the one the paper's rule rejects"
         if forced and len(gs) > 1
-        else "n* closest to the previous (at first: the optical axis)"
+        else "n* closest to the previous one (at first: to the optical axis)"
     )
     lines = [
-        f"**{len(gs)}** valid solution{'s' if len(gs) != 1 else ''}; "
-        f"using **{SLOT_NAMES[chosen]}** ({rule}): n* = {_vec(estimate.pose.n_star)}"
+        f"**{len(gs)}** valid solution{'s' if len(gs) != 1 else ''}; using "
+        f"**{SLOT_NAMES[chosen]}** ({rule})"
     ]
+    for i, c in enumerate(gs[:MAX_GHOSTS]):
+        name = f"**{SLOT_NAMES[i]}** (used)" if i == chosen else SLOT_NAMES[i]
+        lines.append(f"{name}: n* = {_vec(c.n_star)}")
     warning = rotation_warning(estimate)
     if warning:
         lines.append(warning)
@@ -237,8 +239,9 @@ class DecompositionGhosts:
                 wMp = wMo @ g.plane_oMp
                 seg = self._segments @ wMp[:3, :3].T + wMp[:3, 3]
                 self.planes[i].points = seg.astype(np.float32)
-            used = " (used)" if g.chosen else ""
-            self.labels[i].text = f"{SLOT_NAMES[i]}{used}  n* {_vec(g.n_star)}"
+            self.labels[i].text = f"{SLOT_NAMES[i]} (used)" if g.chosen else SLOT_NAMES[i]
+            # Above the camera, left and right of it: clear of the "goal" label below.
+            self.labels[i].anchor = "bottom-right" if g.chosen else "bottom-left"
             self.labels[i].position = wMc[:3, 3]
             _show(self.planes[i], g.plane_oMp is not None)
             _show(self.cameras[i], True)

@@ -97,7 +97,7 @@ class ImageLayers:
     """What to draw over the camera's view (each layer can be left out)."""
 
     desired_px: np.ndarray | None = None  # (n, 2) desired pixels, drawn as crosses
-    trails_px: np.ndarray | None = None  # (k, n, 2) measured pixels of the images so far
+    trails_px: np.ndarray | None = None  # (k, n, 2) measured pixels so far (NaN: a gap)
     measured_px: np.ndarray | None = None  # (n, 2) the latest measurement (NaN: not measured)
     reference_point: int | None = None  # ringed in yellow
     caption: str = ""  # one line at the top left
@@ -226,9 +226,13 @@ def draw_overlays(
         trails = np.asarray(layers.trails_px, dtype=float)
         for j in range(trails.shape[1]):
             path = trails[:, j]
-            path = path[np.all(np.isfinite(path), axis=1)]
-            if len(path) >= 2:
-                cv2.polylines(img, [_fixed(path)], False, point_color(j), 2, cv2.LINE_AA, _SHIFT)
+            # Unmeasured images (NaN rows: lost marks, outliers) break the path.
+            finite = np.all(np.isfinite(path), axis=1)
+            pieces = np.split(path, np.flatnonzero(~finite))
+            runs = [_fixed(p[np.all(np.isfinite(p), axis=1)]) for p in pieces]
+            runs = [r for r in runs if len(r) >= 2]
+            if runs:
+                cv2.polylines(img, runs, False, point_color(j), 2, cv2.LINE_AA, _SHIFT)
     if layers.desired_px is not None:
         for p in np.asarray(layers.desired_px, dtype=float):
             _cross(img, p, DESIRED_COLOR)

@@ -141,8 +141,8 @@ class Session:
         self._display_renderer: BoardRenderer | None = None  # the pane before the first image
         self._display_rng = np.random.default_rng(0)  # its intensity noise (not the run's)
         self._ghost_key: tuple | None = None
-        self._centre_xy = np.zeros(2)  # the board's centre in the desired image (normalised)
-        self._d_star = 0.2  # the true d* [m]
+        # The board's centre in C* as the controller sees it (its ray, the true depth) [m].
+        self._centre_cd = np.array([0.0, 0.0, 0.2])
 
         presets = list(PRESETS)
         if self.preset not in presets:
@@ -335,8 +335,8 @@ class Session:
         self.ghosts.set_task((hi - lo) / 2.0, scenario.camera)
         self._ghost_key = None
         centre = project(scenario.camera, scenario.desired_pose, np.array([[*(lo + hi) / 2, 0.0]]))
-        self._centre_xy = scenario.controller_camera.to_normalised(centre.pixels_px)[0]
-        self._d_star = abs(float(scenario.desired_pose[2, 3]))  # C* to the plane z = 0 of O
+        xy = scenario.controller_camera.to_normalised(centre.pixels_px)[0]
+        self._centre_cd = float(centre.depths[0]) * np.array([xy[0], xy[1], 1.0])
         if scenario.robot is None:
             self.scene.set_arm(None, None)
             return
@@ -493,7 +493,7 @@ class Session:
             pose=pose,
             measured=measured,
             desired=sim.desired_px,
-            trails=np.array([st.points_px for st in sim.steps]) if sim.steps else None,
+            trails=_trails(sim.steps),
             centres=np.array([st.pose[:3, 3] for st in sim.steps] + [pose[:3, 3]]),
             history=self.history,
             arm=None if s.robot is None or q is None else self._arm_geometry(sim.carrier, q),
@@ -516,6 +516,8 @@ class Session:
                 return
             s: Scenario = frame["scenario"]
             caption = f"k = {status.iteration}  {status.word}"
+            if frame["rendered"] is not None:
+                caption += "  (rendered image)"
             img = draw_virtual_image(
                 s.camera,
                 frame["pose"],
@@ -548,11 +550,7 @@ class Session:
             return
         self._ghost_key = key
         s: Scenario = frame["scenario"]
-        items = (
-            []
-            if estimate is None
-            else ghosts(estimate, s.desired_pose, self._d_star, self._centre_xy)
-        )
+        items = [] if estimate is None else ghosts(estimate, s.desired_pose, self._centre_cd)
         self.ghosts.update(self.scene.wMo, items, frame["show_decomposition"])
         _set_content(self.controls.decomposition, decomposition_note(estimate, frame["forced"]))
 
@@ -575,6 +573,16 @@ class Session:
             time.sleep(0.02)
         with self.lock:
             return predicate(self)
+
+
+def _trails(steps: list[Step]) -> np.ndarray | None:
+    """(k, n, 2) the measured pixels of every image, outlier measurements as NaN (gaps)."""
+    if not steps:
+        return None
+    trails = np.array([st.points_px for st in steps])
+    if steps[0].outliers is not None:
+        trails[np.array([st.outliers for st in steps])] = np.nan
+    return trails
 
 
 def _set_content(handle: viser.GuiMarkdownHandle, text: str) -> None:

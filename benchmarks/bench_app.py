@@ -3,11 +3,17 @@
     python benchmarks/bench_app.py [--json] [--robot panda] [--seconds 3]
 
 Part 1 times each piece of a frame on the paper run after 40 images (a real viser server,
-no browser): the arm's kinematics (mesh placements), drawing the 640×480 virtual image,
-the scene updates (frustum with its JPEG image, trajectory, arm meshes) and the plot update.
+no browser), with `measurement = ideal` and `image`: one processed image (the simulation's
+step: with `image`, rendering the camera image, extracting and tracking the marks, then
+estimation and control), the arm's kinematics (mesh placements), drawing the 640×480
+virtual image (with `image`, over the rendered one), the scene updates (frustum with its
+JPEG image, trajectory, arm meshes), the decomposition ghosts, the plot update and the
+live numbers (computed at most 5 times a second, not every frame). frame_total_ms counts
+one processed image per frame (the loop processes dt × speed worth of images a frame:
+one every third frame at speed 1, dt = 0.1 s).
 Part 2 connects N headless websocket clients (each gets its own lab, as a browser tab
 would), runs every lab at once with a slow gain (so that the run lasts) and counts the
-frames each lab's loop pushes per second.
+frames each lab's loop pushes per second; with one client also with `measurement = image`.
 """
 
 from __future__ import annotations
@@ -21,12 +27,16 @@ import time
 import numpy as np
 import viser
 
+from app.decomposition_view import DecompositionGhosts, ghosts
 from app.image_pane import Board, ImageLayers, draw_virtual_image
 from app.lab import LabServer
+from app.numbers_panel import numbers_markdown
 from app.plots import LabPlots, PlotHistory
 from app.scene import LabScene
 from app.session import FRUSTUM_IMAGE_SIZE, LabConfig
 from app.settings import FREE_CAMERA, preset_scenario
+from vs25.diagnostics import panel
+from vs25.lie import inverse
 from vs25.simulation import Simulation
 
 
@@ -41,21 +51,26 @@ def _time(fn, repeat: int = 200) -> float:
     return 1000.0 * statistics.median(samples)
 
 
-def frame_costs(robot: str | None) -> dict[str, float]:
+def frame_costs(robot: str | None, measurement: str = "ideal") -> dict[str, float]:
     """Median milliseconds of each part of one frame (40 images into the paper run)."""
     import cv2
 
     from app.carriers import make_carrier
 
-    scenario = preset_scenario("paper", robot or FREE_CAMERA)
+    scenario = preset_scenario("paper", robot or FREE_CAMERA).with_changes(measurement=measurement)
     sim = Simulation(scenario, make_carrier(scenario))
     history = PlotHistory(len(scenario.target_points), scenario.reference_point)
+    step_s = []
     for _ in range(40):
-        history.append(sim.step())
+        t = time.perf_counter()
+        step = sim.step()
+        step_s.append(time.perf_counter() - t)
+        history.append(step)
     last = sim.steps[-1]
-    board = Board.around(scenario.target_points)
+    board = Board.around(scenario.target_points, scenario.mark_radius)
     trails = np.array([s.points_px for s in sim.steps])
     layers = ImageLayers(sim.desired_px, trails, last.points_px, scenario.reference_point, "k")
+    rendered = sim.last_image  # None with ideal measurement
     server = viser.ViserServer(port=0, verbose=False)
     try:
         scene = LabScene(server.scene)
@@ -64,7 +79,7 @@ def frame_costs(robot: str | None) -> dict[str, float]:
             np.eye(4) if wMo is None else wMo, board, scenario.camera, scenario.desired_pose
         )
         plots = LabPlots(server.gui, len(scenario.target_points))
-        out: dict[str, float] = {}
+        out: dict[str, float] = {"image_step_ms": 1000.0 * statistics.median(step_s[1:])}
         geoms = None
         if robot is not None:
             from robots.geometry import geometry_placements
@@ -76,9 +91,9 @@ def frame_costs(robot: str | None) -> dict[str, float]:
         else:
             out["kinematics_ms"] = _time(sim.carrier.camera_pose)
         out["image_draw_ms"] = _time(
-            lambda: draw_virtual_image(scenario.camera, last.pose, board, layers)
+            lambda: draw_virtual_image(scenario.camera, last.pose, board, layers, rendered)
         )
-        img = draw_virtual_image(scenario.camera, last.pose, board, layers)
+        img = draw_virtual_image(scenario.camera, last.pose, board, layers, rendered)
         small = cv2.resize(img, FRUSTUM_IMAGE_SIZE, interpolation=cv2.INTER_AREA)
         gui_image = server.gui.add_image(img, format="jpeg", jpeg_quality=85)
 
@@ -90,6 +105,14 @@ def frame_costs(robot: str | None) -> dict[str, float]:
                 scene.update_arm(geoms)
 
         out["scene_update_ms"] = _time(scene_update, 100)
+        view = DecompositionGhosts(server.scene)
+        view.set_task(np.array([0.05, 0.05]), scenario.camera)
+        centre = (inverse(scenario.desired_pose) @ np.array([0.0, 0.0, 0.0, 1.0]))[:3]
+        wMo = scene.wMo
+        out["ghosts_ms"] = _time(
+            lambda: view.update(wMo, ghosts(last.estimate, scenario.desired_pose, centre), True),
+            100,
+        )
 
         def plot_update() -> None:
             plots.shown = -1  # force a send
@@ -97,6 +120,9 @@ def frame_costs(robot: str | None) -> dict[str, float]:
 
         out["plot_update_ms"] = _time(plot_update, 100)
         out["frame_total_ms"] = sum(out.values())
+        out["numbers_panel_ms"] = _time(
+            lambda: numbers_markdown(panel(sim), last.estimate, last.k), 50
+        )  # at most 5 times a second
         return out
     finally:
         server.stop()
@@ -132,7 +158,9 @@ def _drain(url: str, stop: threading.Event) -> None:
                 return
 
 
-def loop_rate(clients: int, robot: str | None, seconds: float) -> dict[str, float]:
+def loop_rate(
+    clients: int, robot: str | None, seconds: float, measurement: str = "ideal"
+) -> dict[str, float]:
     """Frames per second each lab's loop pushes while every lab runs at once."""
     lab = LabServer(LabConfig(robot=robot, light_meshes=True), port=0)
     stop = threading.Event()
@@ -147,8 +175,16 @@ def loop_rate(clients: int, robot: str | None, seconds: float) -> dict[str, floa
         for s in sessions:
             s.wait_for(lambda x: x.sim is not None and x.frames > 0, 30)
             s.controls.gain.value = 0.05  # a slow run: ~1000 images
+            s.controls.measurement.value = measurement
         for s in sessions:
-            s.wait_for(lambda x: x.status.word == "ready" and x.scenario.gain == 0.05, 30)
+            s.wait_for(
+                lambda x: (
+                    x.status.word == "ready"
+                    and x.scenario.gain == 0.05
+                    and x.scenario.measurement == measurement
+                ),
+                30,
+            )
             s.command("run")
         for s in sessions:
             s.wait_for(lambda x: x.running, 10)
@@ -161,6 +197,7 @@ def loop_rate(clients: int, robot: str | None, seconds: float) -> dict[str, floa
         still = sum(s.running for s in sessions)
         return {
             "clients": clients,
+            "measurement": measurement,
             "fps_min": min(fps),
             "fps_mean": statistics.mean(fps),
             "frame_work_ms_median": statistics.median(work),
@@ -182,19 +219,26 @@ def main(argv: list[str] | None = None) -> int:
     robot = None if args.robot == "none" else args.robot
     result = {
         "robot": robot,
-        "frame_costs": frame_costs(robot),
-        "loop": [loop_rate(n, robot, args.seconds) for n in (1, 5)],
+        "frame_costs": {m: frame_costs(robot, m) for m in ("ideal", "image")},
+        "loop": [
+            loop_rate(1, robot, args.seconds),
+            loop_rate(1, robot, args.seconds, "image"),
+            loop_rate(5, robot, args.seconds),
+        ],
     }
     if args.json:
         print(json.dumps(result))
         return 0
+    costs = result["frame_costs"]
     print(f"one frame, server side ({robot or 'free-flying camera'}), median ms:")
-    for k, v in result["frame_costs"].items():
-        print(f"  {k:18s} {v:7.3f}")
+    print(f"  {'':18s} {'ideal':>7s} {'image':>7s}")
+    for k in costs["ideal"]:
+        print(f"  {k:18s} {costs['ideal'][k]:7.3f} {costs['image'][k]:7.3f}")
     for r in result["loop"]:
         print(
-            f"{r['clients']} client(s): {r['fps_mean']:.1f} frames/s per lab (min "
-            f"{r['fps_min']:.1f}), frame work {r['frame_work_ms_median']:.2f} ms"
+            f"{r['clients']} client(s), {r['measurement']}: {r['fps_mean']:.1f} frames/s per "
+            f"lab (min {r['fps_min']:.1f}), frame work {r['frame_work_ms_median']:.2f} ms, "
+            f"{r['labs_still_running']} lab(s) still running"
         )
     return 0
 

@@ -155,3 +155,59 @@ def test_unreachable_initial_pose_then_reset(tab):
     session.controls.speed.value = 20.0
     page.get_by_role("button", name="Run", exact=True).click()
     assert session.wait_for(lambda s: s.status.word == "converged", 60), session.status
+
+
+def _pane_pixels(page) -> np.ndarray:
+    """The virtual camera image as the browser shows it (RGB, displayed size)."""
+    from PIL import Image
+
+    pane = page.get_by_text("virtual camera image", exact=True).locator("xpath=following::img[1]")
+    png = pane.screenshot()
+    return np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=float)
+
+
+def _table_corner(img: np.ndarray) -> np.ndarray:
+    """The bottom-right corner of the pane: the table at the paper's initial pose."""
+    h, w = img.shape[:2]
+    return img[int(0.84 * h) : int(0.97 * h), int(0.88 * w) : int(0.98 * w)]
+
+
+def test_rendered_image_in_the_pane_and_decomposition_ghosts_in_the_scene(tab):
+    page, session = tab
+    page.get_by_role("button", name="Reset", exact=True).click()
+    assert session.wait_for(
+        lambda s: s.status.word == "ready" and s.scenario.measurement == "ideal"
+    )
+
+    def corner_noise() -> float:  # the largest per-channel std of the table corner
+        return float(_table_corner(_pane_pixels(page)).std(axis=(0, 1)).max())
+
+    assert _until(lambda: corner_noise() < 3.0), "the drawn (ideal) pane shows a flat table"
+    session.controls.intensity_noise.value = 25.0  # grey levels; greyed out until "image"
+    _select(page, "Measurement", "image")
+    assert session.wait_for(
+        lambda s: s.scenario.measurement == "image" and s.status.word == "ready"
+    )
+    assert session.scenario.intensity_noise == 25.0
+    assert _until(lambda: corner_noise() > 6.0, 20, 0.3), "the pane shows no rendered image"
+    grey = _table_corner(_pane_pixels(page)).mean(axis=(0, 1))
+    assert np.ptp(grey) < 4.0 and abs(grey.mean() - 92.0) < 10.0  # the rendered grey table
+
+    for k in (1, 2, 3):
+        page.get_by_role("button", name="Step", exact=True).click()
+        assert session.wait_for(lambda s, k=k: s.status.iteration == k, 20), session.status
+    g = session.ghosts
+    assert session.wait_for(lambda s: s.ghosts.shown == 2, 10)
+    assert all(h.visible for h in (*g.planes[:2], *g.cameras[:2], *g.labels[:2]))
+    assert sum(c == (255, 140, 0) for c in g._colors[:2]) == 1  # one highlighted
+    page.wait_for_timeout(1500)  # the software renderer draws the ghosts
+    before = _canvas_pixels(page)
+    page.get_by_label("Show decomposition").uncheck()
+    assert session.wait_for(lambda s: s.ghosts.shown == 0 and not any(c.visible for c in g.cameras))
+
+    def changed() -> float:
+        return float((np.abs(_canvas_pixels(page) - before).max(axis=2) > 40).mean())
+
+    assert _until(lambda: changed() > 2e-4, 20, 0.3), "hiding the ghosts changed no pixel"
+    page.get_by_label("Show decomposition").check()
+    assert session.wait_for(lambda s: s.ghosts.shown == 2)

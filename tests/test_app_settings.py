@@ -68,3 +68,17 @@ def test_bad_values_raise_one_sentence(paper, change):
     with pytest.raises(ValueError) as info:
         scenario_from_settings(paper, st)
     assert "\n" not in str(info.value) and str(info.value)
+
+
+def test_vision_controls_reach_the_scenario(paper):
+    st = settings_from_scenario(paper, "paper")
+    assert (st.measurement, st.outlier_marks, st.estimator) == ("ideal", 0, "linear")
+    st = st.with_changes(
+        measurement="image", blur_px=1.5, intensity_noise=8.0, outlier_marks=2, estimator="dlt"
+    )
+    s = scenario_from_settings(paper, st)
+    assert (s.measurement, s.blur_px, s.intensity_noise, s.estimator) == ("image", 1.5, 8.0, "dlt")
+    assert s.outlier_fraction == pytest.approx(2 / 7)
+    assert settings_from_scenario(s, "paper") == st
+    with pytest.raises(ValueError, match="outlier marks must be between 0 and 6"):
+        scenario_from_settings(paper, st.with_changes(outlier_marks=7))
