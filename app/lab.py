@@ -98,9 +98,9 @@ def _parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--robot",
-        choices=ARM_NAMES,
-        default=None,
-        help="the arm a new tab starts with (default: a free-flying camera)",
+        choices=(*ARM_NAMES, "none"),
+        default="panda",
+        help="the arm a new tab starts with (default: panda; none: a free-flying camera)",
     )
     p.add_argument(
         "--scenario",
@@ -120,7 +120,8 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     logging.getLogger("websockets").setLevel(logging.WARNING)
-    config = LabConfig(scenario=args.scenario, robot=args.robot, light_meshes=args.light_meshes)
+    robot = None if args.robot == "none" else args.robot
+    config = LabConfig(scenario=args.scenario, robot=robot, light_meshes=args.light_meshes)
     try:
         lab = LabServer(config, host=args.host, port=args.port)
     except (ValueError, OSError) as exc:

@@ -188,6 +188,8 @@ def map_labels(plan: SweepPlan, result: BatchResult) -> np.ndarray:
 
 
 _PANEL = 360  # panel size [px]
+_HEAD = 30  # a panel's title row [px]
+PANEL_STRIDE_PX = _PANEL + 10  # from one law's panel to the next [px]
 _FONT = cv2.FONT_HERSHEY_SIMPLEX
 
 
@@ -210,6 +212,21 @@ def _panel_scatter(plan: SweepPlan, labels: np.ndarray) -> np.ndarray:
             cv2.circle(img, (int(u), int(v)), 2, STATUS_COLOURS[word], -1)
     cv2.putText(img, f"top view, +-{r:.2f} m", (5, _PANEL - 8), _FONT, 0.4, (90, 90, 90), 1)
     return img
+
+
+def cell_centres_px(plan: SweepPlan) -> np.ndarray:
+    """(N, 2) where each run sits in render_map's image (u, v) [px], in its first panel;
+    the panel of law k is PANEL_STRIDE_PX × k to the right (for the app's cell marker)."""
+    if plan.axes:
+        shape = tuple(len(a.values) for a in plan.axes)
+        rows, cols = (shape[0], 1) if len(shape) == 1 else shape
+        r, c = np.divmod(np.arange(rows * cols), cols)
+        uv = np.stack([(c + 0.5) * _PANEL / cols, (r + 0.5) * _PANEL / rows], axis=1)
+    else:  # as _panel_scatter places the starts
+        eye = plan.batch.initial_poses[:, :3, 3]
+        r = max(float(np.abs(eye[:, :2]).max()), 1e-6) * 1.05
+        uv = np.round((eye[:, :2] / r * 0.5 + 0.5) * (_PANEL - 1))
+    return uv + np.array([0.0, _HEAD])
 
 
 def render_map(plan: SweepPlan, results: dict[str, BatchResult]) -> np.ndarray:
