@@ -17,7 +17,7 @@ from vs25.homography import ESTIMATORS
 from vs25.scenario import MEASUREMENTS
 
 # Slider ranges (GUI units).
-TRANSLATION_CM = (-50.0, 50.0, 0.1)
+TRANSLATION_CM = (-60.0, 60.0, 0.1)  # covers every start of the Map tab's random sample
 ROTATION_DEG = (-180.0, 180.0, 0.1)
 D_STAR_CM = (1.0, 100.0, 0.5)
 GAIN = (0.05, 5.0, 0.05)  # [1/s]

@@ -46,7 +46,14 @@ class LabServer:
     def _connect(self, client: viser.ClientHandle) -> None:
         try:
             name = f"client{client.client_id}"
-            session = Session(client.gui, client.scene, self.config, client.atomic, name=name)
+            session = Session(
+                client.gui,
+                client.scene,
+                self.config,
+                client.atomic,
+                name=name,
+                download=client.send_file_download,
+            )
         except Exception:  # a tab that cannot be built must not take the server down
             log.exception("could not build the lab for client %s", client.client_id)
             client.gui.add_markdown("**error**: the lab could not start; see the server log.")
@@ -108,6 +115,11 @@ def _parser() -> argparse.ArgumentParser:
         help=f"preset or .json/.toml file a new tab starts with ({', '.join(PRESETS)})",
     )
     p.add_argument(
+        "--export-dir",
+        default="vs25-export",
+        help="where the Export button writes its directories (default ./vs25-export)",
+    )
+    p.add_argument(
         "--light-meshes",
         action="store_true",
         help="draw the arm with its collision meshes (fast in software WebGL)",
@@ -121,7 +133,12 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     logging.getLogger("websockets").setLevel(logging.WARNING)
     robot = None if args.robot == "none" else args.robot
-    config = LabConfig(scenario=args.scenario, robot=robot, light_meshes=args.light_meshes)
+    config = LabConfig(
+        scenario=args.scenario,
+        robot=robot,
+        light_meshes=args.light_meshes,
+        export_dir=args.export_dir,
+    )
     try:
         lab = LabServer(config, host=args.host, port=args.port)
     except (ValueError, OSError) as exc:

@@ -1,23 +1,29 @@
-"""The convergence map's computation, run in a child process (multiprocessing 'spawn').
+"""The convergence map's computation, in a child process: `python -m app.map_worker`.
 
 The batch loop holds the GIL for tens of milliseconds per image at N = 10 000: in the lab's
-own process it would stall every tab's live loop. The child gets plain values (a job dict:
-the scenario's `to_dict()`, the plan's options, the laws), builds the plan, runs every law
-batched, draws the map, and sends back through a queue:
+own process it would stall every tab's live loop. The child is a plain subprocess (not
+multiprocessing: that would re-import the parent's main script), it imports only numpy,
+OpenCV, vs25 and app.sweep, and talks through its pipes:
 
-    ("progress", law, iteration, runs finished, runs in all)   at most 10 times a second
-    ("done", payload)        payload: initial_poses, params, axes, results, image (BGR)
-    ("error", message)       a bad option or anything unforeseen (one line)
+    stdin   one pickled job dict (the scenario's to_dict(), the plan's options, the laws);
+            then any byte, or end of file (the parent went away), cancels the batch
+    stdout  frames (8-byte big-endian length, pickled tuple):
+            ("progress", law, iteration, runs finished, runs in all)   ≤ 10 a second
+            ("done", payload)   initial_poses, params, axes, results, image (BGR), cell_px
+            ("error", message)  a bad option or anything unforeseen (one line)
 
-A stop event set by the parent cancels the batch (the runs still going become "cancelled")
-and the child still sends "done" with what it has. This module imports only vs25 and
-app.sweep, so the child starts in well under a second.
+A cancelled batch still sends "done" with what it has (the runs still going "cancelled").
 """
 
 from __future__ import annotations
 
+import os
+import pickle
+import struct
+import sys
+import threading
 import time
-from typing import Any
+from typing import Any, BinaryIO
 
 import numpy as np
 
@@ -73,13 +79,64 @@ def compute(job: dict[str, Any], send, should_stop) -> dict[str, Any]:
     }
 
 
-def child_main(job: dict[str, Any], out_queue, stop_event) -> None:
-    """The child process's entry point: compute the job and put the outcome on out_queue."""
+def write_frame(stream: BinaryIO, message: tuple) -> None:
+    """One message on stream: its pickle's length (8 bytes, big-endian), then the pickle."""
+    data = pickle.dumps(message, protocol=pickle.HIGHEST_PROTOCOL)
+    stream.write(struct.pack(">Q", len(data)) + data)
+    stream.flush()
+
+
+def read_frame(stream: BinaryIO) -> tuple | None:
+    """The next message of stream, None at its end."""
+    head = stream.read(8)
+    if len(head) < 8:
+        return None
+    (size,) = struct.unpack(">Q", head)
+    data = stream.read(size)
+    return None if len(data) < size else pickle.loads(data)
+
+
+def main() -> int:
+    """The child: read the job, compute it, write the outcome; stdin's next byte stops it."""
+    out = sys.stdout.buffer
+    sys.stdout = sys.stderr  # nothing but frames on the real stdout
+    stdin = sys.stdin.buffer
+    stop = threading.Event()
     try:
-        payload = compute(job, out_queue.put, stop_event.is_set)
-    except ValueError as exc:  # InputError: a bad option, said in one line
-        out_queue.put(("error", str(exc)))
-    except Exception as exc:  # anything unforeseen: the parent shows it as the status
-        out_queue.put(("error", f"{type(exc).__name__}: {exc}"))
-    else:
-        out_queue.put(("done", payload))
+        job = pickle.load(stdin)
+    except Exception as exc:
+        write_frame(out, ("error", f"could not read the job: {type(exc).__name__}: {exc}"))
+        return 2
+
+    def watch() -> None:
+        stdin.read(1)  # a byte: cancel; end of file: the parent is gone, stop too
+        stop.set()
+
+    threading.Thread(target=watch, daemon=True).start()
+    try:
+        try:
+            payload = compute(job, lambda m: write_frame(out, m), stop.is_set)
+        except (BrokenPipeError, OSError) as exc:
+            if isinstance(exc, BrokenPipeError) or stop.is_set():
+                return 1  # the parent is gone: nobody to tell
+            write_frame(out, ("error", f"{type(exc).__name__}: {exc}"))
+        except ValueError as exc:  # InputError: a bad option, said in one line
+            write_frame(out, ("error", str(exc)))
+        except Exception as exc:  # anything unforeseen: the parent shows it as the status
+            write_frame(out, ("error", f"{type(exc).__name__}: {exc}"))
+        else:
+            write_frame(out, ("done", payload))
+    except BrokenPipeError:
+        return 1
+    return 0
+
+
+def _exit(code: int) -> None:
+    """End the child at once: its stdin watcher may still be blocked in a read, which a
+    normal interpreter shutdown would trip over."""
+    sys.stderr.flush()
+    os._exit(code)
+
+
+if __name__ == "__main__":
+    _exit(main())

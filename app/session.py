@@ -5,7 +5,9 @@ GUI callbacks (viser's thread pool) only queue a command or raise a flag; the se
 own thread applies them, steps the simulation at the chosen rate (dt and speed) and
 redraws the image, scene, plots and status at `frame_rate` Hz, and the live numbers at
 most `numbers_panel.RATE_HZ` times a second. Every failure becomes the status line; the
-loop never dies.
+loop never dies. The same thread ticks the tools (the Map and Compare tabs, the Export
+folder: app/map_tab.py, app/compare.py, app/export.py) outside the simulation lock; their
+work runs in the background and they reach the lab through app/lab_hooks.py.
 """
 
 from __future__ import annotations
@@ -24,9 +26,12 @@ import numpy as np
 import viser
 
 from app.carriers import make_carrier
+from app.compare import CompareTab
 from app.controls import Controls, make_controls
 from app.decomposition_view import DecompositionGhosts, decomposition_note, ghosts
+from app.export import ExportPanel
 from app.image_pane import Board, ImageLayers, MarkFlags, draw_virtual_image
+from app.map_tab import MapTab
 from app.numbers_panel import RATE_HZ, NumbersPanel, numbers_markdown
 from app.plots import LabPlots, PlotHistory
 from app.scene import FREE_CAMERA_wMo, LabScene
@@ -41,12 +46,12 @@ from app.settings import (
 from vs25.camera import project
 from vs25.diagnostics import Panel
 from vs25.diagnostics import panel as diagnostics_panel
-from vs25.lie import exp_so3, log_so3, make_pose
+from vs25.lie import exp_so3, inverse, log_so3, make_pose
 from vs25.marks import OK
 from vs25.presets import PRESETS
 from vs25.render import BoardRenderer
 from vs25.scenario import Scenario
-from vs25.simulation import STATUS_WORDS, Simulation, Step
+from vs25.simulation import STATUS_WORDS, RunResult, Simulation, Step
 
 log = logging.getLogger(__name__)
 
@@ -76,6 +81,7 @@ class LabConfig:
     robot: str | None = None  # the arm a new tab starts with (None: free-flying camera)
     light_meshes: bool = False  # collision meshes instead of the visual ones
     frame_rate: float = 30.0  # display updates per second [Hz]
+    export_dir: str = "vs25-export"  # where Export writes (one directory per export)
 
 
 @dataclass(frozen=True)
@@ -106,8 +112,11 @@ class Session:
         config: LabConfig,
         atomic: Callable[[], AbstractContextManager] | None = None,
         name: str = "lab",
+        download: Callable[[str, bytes], None] | None = None,
     ) -> None:
+        """download(filename, content): offers a file to the tab's browser (Export)."""
         self.config = config
+        self._download = download
         self.name = name
         self._atomic = atomic or nullcontext
         self._commands: queue.SimpleQueue[tuple[str, Any]] = queue.SimpleQueue()
@@ -154,12 +163,17 @@ class Session:
         self.gui = gui
         self.scene = LabScene(scene)
         self.controls: Controls = make_controls(gui, presets, carriers, self.settings, blank)
+        self.export = ExportPanel(gui, config.export_dir)
         self.panel = gui.add_panel()
         self._plots_tab = self.panel.add_tab("Plots", viser.Icon.CHART_LINE)
         with self._plots_tab:
             self.plots = LabPlots(gui, len(self.base.target_points))
         with self.panel.add_tab("Numbers", viser.Icon.CALCULATOR):
             self.numbers = NumbersPanel(gui)
+        with self.panel.add_tab("Map", viser.Icon.MAP):
+            self.map_tab = MapTab(gui)
+        with self.panel.add_tab("Compare", viser.Icon.COLUMNS_3):
+            self.compare = CompareTab(gui, scene)
         self.panel.dock_right()
         self.ghosts = DecompositionGhosts(scene)
         self._wire()
@@ -194,7 +208,8 @@ class Session:
             self._force_changed.set()
 
     def command(self, name: str, arg: Any = None) -> None:
-        """Queue a command: run, pause, step, reset, preset (arg: its name)."""
+        """Queue a command: run, pause, step, reset, preset (arg: its name), initial_pose
+        (arg: oMc0, put into the initial-pose controls)."""
         self._commands.put((name, arg))
 
     # -- the loop -----------------------------------------------------------------------
@@ -218,6 +233,7 @@ class Session:
             self._apply_commands()
             if self._settings_changed.is_set():
                 self._settings_changed.clear()
+                self.compare.clear()
                 self._rebuild()
             if self._force_changed.is_set():
                 self._force_changed.clear()
@@ -230,6 +246,9 @@ class Session:
                 frame = self._frame_data()
         if changed:
             self._push(frame)
+        for tool in (self.map_tab, self.compare, self.export):
+            tool.tick(self)  # outside the lock: the tools ask for it through the hooks
+        if changed:
             self.frames += 1
             self.frame_times_s = [*self.frame_times_s[-199:], time.perf_counter() - start]
 
@@ -252,6 +271,8 @@ class Session:
                     self._budget_s = 0.0
             elif name == "pause":
                 self.running = False
+            elif name == "initial_pose":
+                self._put_initial_pose(arg)
             elif name == "step":
                 self.running = False
                 if self.sim is not None and self.sim.finished:
@@ -269,13 +290,32 @@ class Session:
             return
         self.preset = name
         self.base = base
+        self.compare.clear()
         self.controls.write(settings_from_scenario(base, name))
         self.controls.description.content = f"*{base.description}*" if base.description else ""
         self._settings_changed.clear()
         self._rebuild()
 
+    def _put_initial_pose(self, oMc0: np.ndarray) -> None:
+        """Write oMc0 into the initial-pose sliders (their on_update marks the settings
+        changed: the lab restarts from there at once, as after moving the sliders)."""
+        cdMc0 = inverse(self.base.desired_pose) @ np.asarray(oMc0, dtype=float)
+        t_cm = 100.0 * cdMc0[:3, 3]
+        thetau = np.degrees(log_so3(cdMc0[:3, :3]))
+        handles = (*self.controls.translation_cm, *self.controls.thetau_deg)
+        values = (*t_cm, *thetau)
+        outside = [h.label for h, v in zip(handles, values, strict=True) if not h.min <= v <= h.max]
+        if outside:
+            self._fail(
+                "invalid", f"that start is beyond the sliders' range ({', '.join(outside)})."
+            )
+            return
+        for h, v in zip(handles, values, strict=True):
+            h.value = float(v)
+
     def _reset(self) -> None:
         """Back to the initial pose; with invalid settings, to the last ones that worked."""
+        self.compare.clear()
         self._rebuild()
         if self.sim is None and self.last_valid is not None:
             self.controls.write(self.last_valid)
@@ -554,10 +594,39 @@ class Session:
         self.ghosts.update(self.scene.wMo, items, frame["show_decomposition"])
         _set_content(self.controls.decomposition, decomposition_note(estimate, frame["forced"]))
 
+    # -- what the tools may ask (app.lab_hooks.LabHooks) --------------------------------
+    def current_scenario(self) -> Scenario | None:
+        with self.lock:
+            return self.scenario if self.sim is not None else None
+
+    def load_initial_pose(self, oMc0: np.ndarray) -> None:
+        self._commands.put(("initial_pose", np.array(oMc0, dtype=float)))
+
+    def run_snapshot(self) -> RunResult | None:
+        with self.lock:
+            if self.sim is None:
+                return None
+            snapshot = RunResult(self.sim)
+            snapshot.steps = list(self.sim.steps)
+            return snapshot
+
+    def world_from_target(self) -> np.ndarray:
+        return self.scene.wMo.copy()
+
+    def task_board(self) -> Board:
+        return self.board
+
+    def download(self, filename: str, content: bytes) -> bool:
+        if self._download is None:
+            return False
+        self._download(filename, content)
+        return True
+
     # -- lifetime -----------------------------------------------------------------------
     def close(self) -> None:
-        """Stop the thread (the client's GUI and scene go with the client)."""
+        """Stop the thread (the client's GUI and scene go with the client) and a map job."""
         self._stop.set()
+        self.map_tab.close()
         if threading.current_thread() is not self._thread:
             self._thread.join(timeout=2.0)
 

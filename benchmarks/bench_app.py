@@ -14,6 +14,8 @@ one every third frame at speed 1, dt = 0.1 s).
 Part 2 connects N headless websocket clients (each gets its own lab, as a browser tab
 would), runs every lab at once with a slow gain (so that the run lasts) and counts the
 frames each lab's loop pushes per second; with one client also with `measurement = image`.
+Part 3: one client's frames per second (the paper running at speed 0.2) before and while its
+Map tab computes 10 000 random starts × 3 laws (`--map-starts`) in a child process.
 """
 
 from __future__ import annotations
@@ -210,11 +212,63 @@ def loop_rate(
             t.join(timeout=2.0)
 
 
+def loop_rate_with_map(
+    robot: str | None, seconds: float, starts: int = 10_000
+) -> dict[str, float | int | str]:
+    """One client's lab running live (the paper at speed 0.2), its frames per second before
+    and while the Map tab computes `starts` random starts × 3 laws in a child process."""
+    lab = LabServer(LabConfig(robot=robot, light_meshes=True), port=0)
+    stop = threading.Event()
+    client = threading.Thread(target=_drain, args=(f"ws://127.0.0.1:{lab.port}", stop))
+    client.daemon = True
+    try:
+        client.start()
+        (s,) = lab.wait_for_sessions(1, 60)
+        s.wait_for(lambda x: x.sim is not None and x.frames > 0, 30)
+        # A slow live run (the paper's 66 images in 33 s) whose map has the usual gain (a
+        # gain of 0.05 would make every start of the map take ~1000 images).
+        s.controls.speed.value = 0.2
+        s.command("run")
+        s.wait_for(lambda x: x.running, 10)
+
+        def fps_over(window: float, until=lambda: False) -> float:
+            f0, t0 = s.frames, time.perf_counter()
+            while time.perf_counter() - t0 < window and not until():
+                time.sleep(0.05)
+            return (s.frames - f0) / (time.perf_counter() - t0)
+
+        before = fps_over(seconds)
+        s.map_tab.handles.count.value = starts
+        s.map_tab.request("compute")
+        s.wait_for(lambda x: x.map_tab.job is not None, 10)
+        job = s.map_tab.job
+        s.wait_for(lambda x: job.state().phase in ("computing", "done", "error"), 30)
+        t0 = time.perf_counter()
+        during = fps_over(25.0, lambda: job.state().finished or not s.running)
+        map_s = time.perf_counter() - t0
+        job.join(30)
+        return {
+            "starts": starts,
+            "fps_before": before,
+            "fps_while_map_computes": during,
+            "map_phase": job.state().phase,
+            "map_seconds": map_s,
+            "still_running": int(s.running),
+        }
+    finally:
+        stop.set()
+        lab.stop()
+        client.join(timeout=2.0)
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--robot", default="panda", help="arm (none: free-flying camera)")
     p.add_argument("--seconds", type=float, default=3.0, help="measuring window per client count")
+    p.add_argument(
+        "--map-starts", type=int, default=10_000, help="random starts of the background map"
+    )
     args = p.parse_args(argv)
     robot = None if args.robot == "none" else args.robot
     result = {
@@ -225,6 +279,7 @@ def main(argv: list[str] | None = None) -> int:
             loop_rate(1, robot, args.seconds, "image"),
             loop_rate(5, robot, args.seconds),
         ],
+        "map": loop_rate_with_map(robot, args.seconds, args.map_starts),
     }
     if args.json:
         print(json.dumps(result))
@@ -240,6 +295,12 @@ def main(argv: list[str] | None = None) -> int:
             f"lab (min {r['fps_min']:.1f}), frame work {r['frame_work_ms_median']:.2f} ms, "
             f"{r['labs_still_running']} lab(s) still running"
         )
+    m = result["map"]
+    print(
+        f"1 client while the Map tab computes {m['starts']} starts × 3 laws in a child "
+        f"process: {m['fps_while_map_computes']:.1f} frames/s (before: {m['fps_before']:.1f}); "
+        f"the map took {m['map_seconds']:.1f} s ({m['map_phase']})"
+    )
     return 0
 
 

@@ -211,3 +211,42 @@ def test_rendered_image_in_the_pane_and_decomposition_ghosts_in_the_scene(tab):
     assert _until(lambda: changed() > 2e-4, 20, 0.3), "hiding the ghosts changed no pixel"
     page.get_by_label("Show decomposition").check()
     assert session.wait_for(lambda s: s.ghosts.shown == 2)
+
+
+def test_map_tab_and_side_by_side(tab):
+    page, session = tab
+    page.get_by_role("tab", name="Map").click()
+    starts = page.get_by_label("random starts")
+    starts.fill("50")
+    starts.press("Tab")
+    assert session.wait_for(lambda s: s.map_tab.handles.count.value == 50)
+    page.get_by_role("button", name="Compute", exact=True).click()
+    assert session.wait_for(lambda s: s.map_tab.result is not None, 60), (
+        session.map_tab.handles.status.content
+    )
+    assert session.map_tab.result.size == 50
+    shown = page.get_by_text("convergence map", exact=True).locator("xpath=following::img[1]")
+    shown.wait_for(timeout=20_000)
+    box = shown.bounding_box()
+    assert box is not None and box["height"] > 2 * box["width"]  # three panels, stacked
+    page.get_by_text("% converged", exact=False).first.wait_for(timeout=10_000)
+
+    page.get_by_role("tab", name="Compare").click()
+    before = _canvas_pixels(page)
+    page.get_by_role("button", name="Run the three laws").click()
+    assert session.wait_for(lambda s: s.compare.runs is not None, 60), (
+        session.compare.status.content
+    )
+    assert len(session.compare.ghosts.nodes) >= 6
+
+    def changed() -> float:  # the ghost paths, frusta and labels in the 3-D view
+        return float((np.abs(_canvas_pixels(page) - before).max(axis=2) > 40).mean())
+
+    assert _until(lambda: changed() > 2e-4, 20, 0.3), "the ghosts changed no pixel"
+    table = page.locator("table").filter(has_text="closest to border")
+    table.wait_for(timeout=10_000)
+    text = table.inner_text().replace("\u200b", "")
+    for word in ("2½-D", "IBVS", "PBVS", session.compare.runs[0].status):
+        assert word in text, text
+    page.get_by_role("button", name="Reset", exact=True).click()
+    assert session.wait_for(lambda s: s.compare.runs is None and not s.compare.ghosts.nodes)
