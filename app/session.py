@@ -240,10 +240,15 @@ class Session:
                 self._apply_forced()
             stepped = self._advance(start)
             self._refresh_numbers(start)
-            changed = stepped or self._view_dirty or self.running  # running: motion between images
+            # A new image (or a view change) redraws everything; between images only the
+            # camera and the arm move along the held twist, and the pane keeps image k,
+            # which is all the controller has seen.
+            redraw = stepped or self._view_dirty
+            changed = redraw or self.running
             self._view_dirty = False
             if changed:
                 frame = self._frame_data()
+                frame["redraw"] = redraw
         if changed:
             self._push(frame)
         for tool in (self.map_tab, self.compare, self.export):
@@ -531,6 +536,7 @@ class Session:
             q=q,
             scenario=s,
             pose=pose,
+            image_pose=pose if last is None else last.pose,  # the pane shows image k itself
             measured=measured,
             desired=sim.desired_px,
             trails=_trails(sim.steps),
@@ -554,13 +560,18 @@ class Session:
                 self._ghost_key = None
                 _set_content(c.decomposition, decomposition_note(None, frame["forced"]))
                 return
+            if not frame["redraw"]:
+                self.scene.update_camera(frame["pose"], frame["scenario"].camera, None)
+                if frame["arm"] is not None:
+                    self.scene.update_arm(frame["arm"])
+                return
             s: Scenario = frame["scenario"]
             caption = f"k = {status.iteration}  {status.word}"
             if frame["rendered"] is not None:
                 caption += "  (rendered image)"
             img = draw_virtual_image(
                 s.camera,
-                frame["pose"],
+                frame["image_pose"],
                 self.board,
                 ImageLayers(
                     desired_px=frame["desired"],
