@@ -102,6 +102,7 @@ class MapResult:
     results: dict[str, BatchResult]
     image: np.ndarray
     cell_px: np.ndarray
+    start_visible: np.ndarray  # (N,) bool: the start saw every mark
     elapsed_s: float = 0.0
     notes: list[str] = field(default_factory=list)
 
@@ -151,6 +152,7 @@ def result_from_payload(payload: dict[str, Any], elapsed_s: float, notes: list[s
         results=results,
         image=payload["image"],
         cell_px=np.asarray(payload["cell_px"]),
+        start_visible=np.asarray(payload["start_visible"], dtype=bool),
         elapsed_s=elapsed_s,
         notes=list(notes),
     )

@@ -29,7 +29,7 @@ from app.map_job import (
     make_job,
     status_legend,
 )
-from app.sweep import PANEL_STRIDE_PX
+from app.sweep import PANEL_STRIDE_PX, outcome_line
 from vs25.control import LAWS
 
 MODES = ("random", "grid")
@@ -66,9 +66,8 @@ def summary_markdown(result: MapResult) -> str:
     """Rates per law, the axes, what the batch replaced, the legend."""
     lines = []
     for law, res in result.results.items():
-        others = ", ".join(f"{w} {c}" for w, c in res.counts().items() if w != "converged")
-        rate = f"**{law}**: {100.0 * res.convergence_rate:.1f} % converged"
-        lines.append(rate + (f" ({others})" if others else ""))
+        labels = np.where(result.start_visible, res.status, "start_not_visible")
+        lines.append(outcome_line(law, labels, bold=True))
     if result.axes:
         names = ("down", "across")
         for (name, values), where in zip(result.axes, names, strict=False):

@@ -46,7 +46,7 @@ def plan_from_job(job: dict[str, Any]):
 def compute(job: dict[str, Any], send, should_stop) -> dict[str, Any]:
     """Run the job: plan, every law batched, the map image; send(("progress", ...)) on
     the way. Returns the "done" payload (plain arrays and dicts)."""
-    from app.sweep import cell_centres_px, render_map
+    from app.sweep import cell_centres_px, render_map, start_visible
     from vs25.batch import run_laws
 
     plan = plan_from_job(job)
@@ -76,6 +76,7 @@ def compute(job: dict[str, Any], send, should_stop) -> dict[str, Any]:
         },
         "image": render_map(plan, results) if results else None,
         "cell_px": cell_centres_px(plan) if results else None,
+        "start_visible": start_visible(plan.batch).tolist(),
     }
 
 

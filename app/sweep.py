@@ -187,6 +187,23 @@ def map_labels(plan: SweepPlan, result: BatchResult) -> np.ndarray:
     return labels.astype(str)
 
 
+def summarise(labels: np.ndarray) -> tuple[float, dict[str, int]]:
+    """The convergence rate among the starts that saw every mark, and how many runs ended
+    with each word, from map_labels (N,)."""
+    words, n = np.unique(labels, return_counts=True)
+    counts = {str(w): int(c) for w, c in zip(words, n, strict=True)}
+    started = len(labels) - counts.get("start_not_visible", 0)
+    return (counts.get("converged", 0) / started if started else float("nan")), counts
+
+
+def outcome_line(law: str, labels: np.ndarray, bold: bool = False) -> str:
+    """ "law: R % converged (other words and counts)" for a printout or the app."""
+    rate, counts = summarise(labels)
+    others = ", ".join(f"{w} {c}" for w, c in counts.items() if w != "converged")
+    name = f"**{law}**" if bold else law
+    return f"{name}: {100.0 * rate:.1f} % converged" + (f" ({others})" if others else "")
+
+
 _PANEL = 360  # panel size [px]
 _HEAD = 30  # a panel's title row [px]
 PANEL_STRIDE_PX = _PANEL + 10  # from one law's panel to the next [px]
@@ -238,7 +255,7 @@ def render_map(plan: SweepPlan, results: dict[str, BatchResult]) -> np.ndarray:
         labels = map_labels(plan, res)
         panel = _panel_grid(plan, labels) if plan.axes else _panel_scatter(plan, labels)
         head = np.full((30, _PANEL, 3), 255, np.uint8)
-        rate = 100.0 * res.convergence_rate
+        rate = 100.0 * summarise(labels)[0]
         cv2.putText(head, f"{law}: {rate:.1f} % converged", (5, 21), _FONT, 0.55, (0, 0, 0), 1)
         panels.append(np.vstack([head, panel]))
         panels.append(np.full((panels[-1].shape[0], 10, 3), 255, np.uint8))
@@ -250,15 +267,23 @@ def render_map(plan: SweepPlan, results: dict[str, BatchResult]) -> np.ndarray:
         if len(plan.axes) == 2:
             b = plan.axes[1]
             lines.append(f"across: {b.name} {b.values[0]:g} .. {b.values[-1]:g}")
-    legend = np.full((30 + 20 * len(lines), body.shape[1], 3), 255, np.uint8)
-    u = 5
-    for word, colour in STATUS_COLOURS.items():
-        cv2.rectangle(legend, (u, 8), (u + 14, 22), colour, -1)
-        cv2.rectangle(legend, (u, 8), (u + 14, 22), (120, 120, 120), 1)
-        cv2.putText(legend, word, (u + 18, 20), _FONT, 0.4, (0, 0, 0), 1, cv2.LINE_AA)
-        u += 24 + 8 * len(word)
+    # Legend entries flow into as many rows as the width needs (one law's panel is narrow).
+    width = body.shape[1]
+    places, u, row = [], 5, 0
+    for word in STATUS_COLOURS:
+        step = 24 + 8 * len(word)
+        if u > 5 and u + step > width:
+            u, row = 5, row + 1
+        places.append((u, 24 * row))
+        u += step
+    top = 24 * (row + 1) + 6
+    legend = np.full((top + 20 * len(lines), width, 3), 255, np.uint8)
+    for (word, colour), (u, v) in zip(STATUS_COLOURS.items(), places, strict=True):
+        cv2.rectangle(legend, (u, v + 8), (u + 14, v + 22), colour, -1)
+        cv2.rectangle(legend, (u, v + 8), (u + 14, v + 22), (120, 120, 120), 1)
+        cv2.putText(legend, word, (u + 18, v + 20), _FONT, 0.4, (0, 0, 0), 1, cv2.LINE_AA)
     for i, text in enumerate(lines):
-        cv2.putText(legend, text, (5, 45 + 20 * i), _FONT, 0.45, (0, 0, 0), 1, cv2.LINE_AA)
+        cv2.putText(legend, text, (5, top + 15 + 20 * i), _FONT, 0.45, (0, 0, 0), 1, cv2.LINE_AA)
     return np.vstack([body, legend])
 
 
@@ -354,9 +379,5 @@ def run(args: argparse.Namespace) -> int:
     n = plan.batch.size
     print(f"{n} runs × {len(laws)} laws in {elapsed:.1f} s → {args.out}/sweep.csv, sweep.png")
     for law, res in results.items():
-        others = ", ".join(f"{w} {c}" for w, c in res.counts().items() if w != "converged")
-        print(
-            f"{law}: {100 * res.convergence_rate:.1f} % converged"
-            + (f" ({others})" if others else "")
-        )
+        print(outcome_line(law, map_labels(plan, res)))
     return 0
