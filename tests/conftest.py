@@ -32,3 +32,23 @@ def random_visible_pose(rng: np.random.Generator, scenario: Scenario) -> np.ndar
         proj = project(scenario.camera, oMc, scenario.target_points)
         if (proj.depths > 0).all() and scenario.camera.inside(proj.pixels_px).all():
             return oMc
+
+
+@pytest.fixture()
+def server():
+    """A viser server on a free port (its GUI and scene stand in for a browser tab's)."""
+    import viser
+
+    s = viser.ViserServer(port=0, verbose=False)
+    yield s
+    s.stop()
+
+
+@pytest.fixture()
+def lab(server):
+    """One lab session (free-flying camera, light meshes) on `server`, closed afterwards."""
+    from app.session import LabConfig, Session
+
+    session = Session(server.gui, server.scene, LabConfig(light_meshes=True), server.atomic)
+    yield session
+    session.close()

@@ -7,12 +7,11 @@ import re
 
 import numpy as np
 import pytest
-import viser
 
 from app.decomposition_view import chosen_index, ghosts
 from app.image_pane import BACKGROUND
 from app.numbers_panel import numbers_markdown
-from app.session import LabConfig, Session
+from app.session import Session
 from vs25.diagnostics import panel
 from vs25.lie import inverse
 from vs25.simulation import Simulation
@@ -55,18 +54,10 @@ def test_numbers_text_shows_r_equal_to_det_h(paper):
 
 
 @pytest.fixture()
-def server():
-    s = viser.ViserServer(port=0, verbose=False)
-    yield s
-    s.stop()
-
-
-@pytest.fixture()
-def lab(server):
-    session = Session(server.gui, server.scene, LabConfig(light_meshes=True), server.atomic)
-    assert session.wait_for(lambda s: s.frames > 0 and s.status.word == "ready")
-    yield session
-    session.close()
+def lab(lab):
+    """The shared lab, once it has drawn its first frame."""
+    assert lab.wait_for(lambda s: s.frames > 0 and s.status.word == "ready")
+    return lab
 
 
 def _step(session: Session, k: int) -> None:

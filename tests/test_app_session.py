@@ -3,23 +3,8 @@
 from __future__ import annotations
 
 import pytest
-import viser
 
 from app.session import LabConfig, Session
-
-
-@pytest.fixture()
-def server():
-    s = viser.ViserServer(port=0, verbose=False)
-    yield s
-    s.stop()
-
-
-@pytest.fixture()
-def lab(server):
-    session = Session(server.gui, server.scene, LabConfig(light_meshes=True), server.atomic)
-    yield session
-    session.close()
 
 
 def _set_pose(session: Session, t_cm, thetau_deg=(0.0, 0.0, 0.0)) -> None:
