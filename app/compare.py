@@ -22,7 +22,7 @@ import viser
 from app.carriers import make_carrier
 from app.image_pane import Board, ImageLayers, draw_virtual_image
 from app.lab_hooks import LabHooks
-from app.scene import FRUSTUM_SCALE, frustum_fov, pose_args
+from app.scene import add_frustum, pose_args
 from vs25.camera import project
 from vs25.control import LAWS
 from vs25.scenario import Scenario
@@ -175,14 +175,8 @@ class CompareGhosts:
                 )
             final = wMo @ r.result.steps[-1].pose
             self.nodes.append(
-                self.scene.add_camera_frustum(
-                    f"/compare/{r.law}/camera",
-                    fov=frustum_fov(camera),
-                    aspect=camera.width / camera.height,
-                    scale=0.6 * FRUSTUM_SCALE,
-                    thickness=0.0015,
-                    color=colour,
-                    **pose_args(final),
+                add_frustum(
+                    self.scene, f"/compare/{r.law}/camera", camera, colour, 0.6, **pose_args(final)
                 )
             )
             label = f"{LAW_NAMES.get(r.law, r.law)}: {r.status}"

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import viser
 
-from app.scene import FRUSTUM_SCALE, frustum_fov, pose_args
+from app.scene import add_frustum, pose_args
 from vs25.camera import Intrinsics
 from vs25.decomposition import PartialPose
 from vs25.estimation import Estimate
@@ -200,15 +200,7 @@ class DecompositionGhosts:
             )
         )
         self.cameras.append(
-            self.scene.add_camera_frustum(
-                f"{root}/camera",
-                fov=frustum_fov(cam),
-                aspect=cam.width / cam.height,
-                scale=0.8 * FRUSTUM_SCALE,
-                thickness=0.0015,
-                color=color,
-                visible=False,
-            )
+            add_frustum(self.scene, f"{root}/camera", cam, color, 0.8, visible=False)
         )
         self.labels.append(
             self.scene.add_label(

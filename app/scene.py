@@ -69,6 +69,27 @@ def frustum_fov(camera: Intrinsics) -> float:
     return 2.0 * math.atan(camera.height / (2.0 * camera.fy))
 
 
+def add_frustum(
+    scene: viser.SceneApi,
+    name: str,
+    camera: Intrinsics,
+    color: tuple[int, int, int],
+    scale: float = 1.0,
+    thickness: float = 0.0015,
+    **kwargs: Any,
+) -> viser.CameraFrustumHandle:
+    """A frustum with the camera's field of view and aspect, scale × FRUSTUM_SCALE deep."""
+    return scene.add_camera_frustum(
+        name,
+        fov=frustum_fov(camera),
+        aspect=camera.width / camera.height,
+        scale=scale * FRUSTUM_SCALE,
+        thickness=thickness,
+        color=color,
+        **kwargs,
+    )
+
+
 class LabScene:
     """Scene nodes of one client, updated in place (handles, never re-added)."""
 
@@ -144,15 +165,7 @@ class LabScene:
         wMcd = self.wMo @ desired_pose
         centre_w = self.wMo[:3, :3] @ np.array([*centre, 0.0]) + self.wMo[:3, 3]
         self._frame_view([centre_w, wMcd[:3, 3]] + ([np.zeros(3)] if robot_base else []))
-        self.ghost = sc.add_camera_frustum(
-            "/task/goal",
-            fov=frustum_fov(camera),
-            aspect=camera.width / camera.height,
-            scale=FRUSTUM_SCALE,
-            thickness=0.0015,
-            color=(60, 200, 60),
-            **pose_args(wMcd),
-        )
+        self.ghost = add_frustum(sc, "/task/goal", camera, (60, 200, 60), **pose_args(wMcd))
         self.static.append(self.ghost)
         self.static.append(sc.add_label("/task/goal_label", "goal", position=wMcd[:3, 3]))
 
@@ -194,13 +207,12 @@ class LabScene:
         """Put the live frustum at wMo · oMc, with image (H, W, 3) on it when given."""
         pose = pose_args(self.wMo @ oMc)
         if self.camera is None:
-            self.camera = self.scene.add_camera_frustum(
+            self.camera = add_frustum(
+                self.scene,
                 "/camera",
-                fov=frustum_fov(camera),
-                aspect=camera.width / camera.height,
-                scale=FRUSTUM_SCALE,
+                camera,
+                (230, 60, 40),
                 thickness=0.003,
-                color=(230, 60, 40),
                 image=image,
                 format="jpeg",
                 jpeg_quality=80,
