@@ -24,6 +24,7 @@ FREE_CAMERA_wMo = np.array(
     [[1.0, 0.0, 0.0, 0.0], [0.0, -1.0, 0.0, 0.0], [0.0, 0.0, -1.0, 0.30], [0.0, 0.0, 0.0, 1.0]]
 )
 FRUSTUM_SCALE = 0.06  # [m]
+HANDLE_SCALE = 0.12  # the initial camera's drag handle [m]
 BOARD_THICKNESS = 0.004  # [m]
 
 _MESH_CACHE: dict[tuple[str, tuple[float, ...]], trimesh.Trimesh] = {}
@@ -109,6 +110,12 @@ class LabScene:
         self.view_eye = np.array([0.5, -0.5, 0.8])  # where it stands
         scene.set_up_direction("+z")
         scene.add_grid("/grid", width=2.0, height=2.0, cell_size=0.1, section_size=0.5)
+        # The initial camera's drag handle (the session wires its on_update): its pose is
+        # set only when the initial pose changed by other means than dragging it.
+        self.handle = scene.add_transform_controls(
+            "/initial_camera", scale=HANDLE_SCALE, depth_test=False, visible=False
+        )
+        self._handle_wMc: np.ndarray | None = None  # the pose the handle was put or dragged to
 
     # -- the task: table, board, goal ------------------------------------------------
     def set_task(
@@ -248,6 +255,23 @@ class LabScene:
         if self.trajectory is not None:
             self.trajectory.visible = visible
 
+    # -- the initial camera's drag handle ---------------------------------------------
+    def note_handle_pose(self, wMc: np.ndarray) -> None:
+        """The user dragged the handle to wMc (the client shows it there already)."""
+        self._handle_wMc = np.array(wMc, dtype=float)
+
+    def update_handle(self, visible: bool, wMc: np.ndarray | None) -> None:
+        """Show (or hide) the handle, at wMc (None: where it is). The pose is sent only when
+        it differs from where the handle was last put or dragged: the pose a drag produced
+        never goes back to a client still dragging."""
+        if wMc is not None and not _same_pose(wMc, self._handle_wMc):
+            self._handle_wMc = np.array(wMc, dtype=float)
+            pose = pose_args(self._handle_wMc)
+            self.handle.wxyz = pose["wxyz"]
+            self.handle.position = pose["position"]
+        if self.handle.visible != visible:
+            self.handle.visible = visible
+
     # -- the arm ----------------------------------------------------------------------
     def set_arm(self, key: str | None, geometries: list[Any] | None) -> str:
         """Show the arm's meshes (`robots.geometry` placements), or none (key None).
@@ -261,20 +285,22 @@ class LabScene:
         self.arm_key = key
         problem = ""
         for g in geometries or []:
-            try:
+            try:  # a mesh that cannot be read or sent is left out, never the whole lab
                 mesh = geometry_mesh(g)
+                if mesh is None:
+                    continue
+                color = np.asarray(getattr(g, "color", None) or (0.8, 0.8, 0.8, 1.0), float)
+                if color.max() <= 1.0:
+                    color = color * 255.0
+                mesh.visual = trimesh.visual.ColorVisuals(mesh, face_colors=color.astype(np.uint8))
+                self.arm_nodes[g.name] = self.scene.add_mesh_trimesh(
+                    f"/arm/{_node_name(g.name)}",
+                    mesh,
+                    visible=self.arm_visible,
+                    **pose_args(g.wMg),
+                )
             except (ImportError, ValueError, OSError) as exc:  # e.g. .dae needs pycollada
                 problem = problem or f"{type(exc).__name__}: {exc}"
-                continue
-            if mesh is None:
-                continue
-            color = np.asarray(getattr(g, "color", None) or (0.8, 0.8, 0.8, 1.0), dtype=float)
-            if color.max() <= 1.0:
-                color = color * 255.0
-            mesh.visual = trimesh.visual.ColorVisuals(mesh, face_colors=color.astype(np.uint8))
-            self.arm_nodes[g.name] = self.scene.add_mesh_trimesh(
-                f"/arm/{_node_name(g.name)}", mesh, visible=self.arm_visible, **pose_args(g.wMg)
-            )
         return problem
 
     def update_arm(self, geometries: list[Any]) -> None:
@@ -290,6 +316,10 @@ class LabScene:
         self.arm_visible = visible
         for h in self.arm_nodes.values():
             h.visible = visible
+
+
+def _same_pose(a: np.ndarray, b: np.ndarray | None, tol: float = 1e-7) -> bool:
+    return b is not None and bool(np.abs(np.asarray(a, float) - b).max() < tol)
 
 
 def _node_name(name: str) -> str:
