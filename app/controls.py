@@ -11,7 +11,16 @@ from dataclasses import dataclass
 import numpy as np
 import viser
 
-from app.settings import FREE_CAMERA, Settings
+from app.settings import (
+    FREE_CAMERA,
+    ROTATION_INPUTS,
+    RPY,
+    RPY_CONVENTION,
+    THETAU,
+    Settings,
+    rotation_input_from_thetau_deg,
+    thetau_deg_from_rotation_input,
+)
 from vs25.control import LAWS
 from vs25.homography import ESTIMATORS
 from vs25.scenario import MEASUREMENTS
@@ -33,6 +42,14 @@ INTENSITY_NOISE = (0.0, 60.0, 1.0)  # [grey levels]
 OUTLIER_MARKS = (0, 6, 1)  # the paper's board has 7 marks, the reference point is spared
 ESTIMATOR_LABELS = {"linear": "the paper's (§4)", "dlt": "normalised DLT", "ransac": "RANSAC"}
 LAW_LABELS = {"2.5d": "2½-D (Malis et al.)", "ibvs": "IBVS (2-D)", "pbvs": "PBVS (3-D)"}
+# The rotation sliders' labels and hints, per rotation input.
+ROTATION_LABELS = {
+    THETAU: tuple((f"θu{n} (deg)", f"θu of c*Rc0, {n} component") for n in ("x", "y", "z")),
+    RPY: tuple(
+        (f"{a} (deg)", f"about the goal camera's {n}: c*Rc0 = {RPY_CONVENTION}")
+        for a, n in (("roll", "x"), ("pitch", "y"), ("yaw", "z"))
+    ),
+}
 
 
 @dataclass
@@ -48,7 +65,9 @@ class Controls:
     carrier: viser.GuiDropdownHandle
     speed: viser.GuiSliderHandle
     translation_cm: tuple[viser.GuiSliderHandle, viser.GuiSliderHandle, viser.GuiSliderHandle]
-    thetau_deg: tuple[viser.GuiSliderHandle, viser.GuiSliderHandle, viser.GuiSliderHandle]
+    rotation_as: viser.GuiDropdownHandle  # how the rotation sliders read (ROTATION_INPUTS)
+    # c*Rc0 as θu or roll-pitch-yaw (deg): as `rotation_shown` says
+    rotation_deg: tuple[viser.GuiSliderHandle, viser.GuiSliderHandle, viser.GuiSliderHandle]
     d_star_cm: viser.GuiSliderHandle
     gain: viser.GuiSliderHandle
     dt: viser.GuiSliderHandle
@@ -68,6 +87,8 @@ class Controls:
     decomposition: viser.GuiMarkdownHandle
     show_arm: viser.GuiCheckboxHandle
     show_trajectory: viser.GuiCheckboxHandle
+    show_drag_handle: viser.GuiCheckboxHandle
+    rotation_shown: str = THETAU  # what the rotation sliders hold now (follows rotation_as)
 
     def setting_handles(self) -> list:
         """The handles whose change means a new scenario (everything but the view)."""
@@ -75,7 +96,7 @@ class Controls:
             self.law,
             self.carrier,
             *self.translation_cm,
-            *self.thetau_deg,
+            *self.rotation_deg,
             self.d_star_cm,
             self.gain,
             self.dt,
@@ -98,7 +119,9 @@ class Controls:
             law=str(self.law.value),
             carrier=str(self.carrier.value),
             translation_cm=tuple(float(h.value) for h in self.translation_cm),
-            thetau_deg=tuple(float(h.value) for h in self.thetau_deg),
+            thetau_deg=thetau_deg_from_rotation_input(
+                [float(h.value) for h in self.rotation_deg], self.rotation_shown
+            ),
             d_star_cm=float(self.d_star_cm.value),
             gain=float(self.gain.value),
             dt=float(self.dt.value),
@@ -121,7 +144,7 @@ class Controls:
         _set(self.carrier, st.carrier)
         for h, v in zip(self.translation_cm, st.translation_cm, strict=True):
             _set(h, v)
-        for h, v in zip(self.thetau_deg, st.thetau_deg, strict=True):
+        for h, v in zip(self.rotation_deg, self.rotation_values(st.thetau_deg), strict=True):
             _set(h, v)
         _set(self.d_star_cm, st.d_star_cm)
         _set(self.gain, st.gain)
@@ -138,6 +161,26 @@ class Controls:
         _set(self.outlier_marks, st.outlier_marks)
         _set(self.estimator, st.estimator)
         self.enable_for(st)
+
+    def rotation_values(self, thetau_deg) -> tuple[float, float, float]:
+        """What the rotation sliders show (as `rotation_shown`) for the rotation θu (deg)."""
+        return rotation_input_from_thetau_deg(thetau_deg, self.rotation_shown)
+
+    def show_rotation_as(self, rotation_as: str) -> None:
+        """Relabel the rotation sliders as rotation_as and convert their values: the rotation
+        (and so the initial pose) stays the same."""
+        if rotation_as == self.rotation_shown:
+            return
+        thetau = self.read().thetau_deg
+        self.rotation_shown = rotation_as
+        for h, (label, hint), v in zip(
+            self.rotation_deg,
+            ROTATION_LABELS[rotation_as],
+            self.rotation_values(thetau),
+            strict=True,
+        ):
+            h.label, h.hint = label, hint
+            _set(h, v)
 
     def enable_for(self, st: Settings) -> None:
         """Grey out the controls that do nothing with st (hand–eye without an arm, the
@@ -194,9 +237,16 @@ def make_controls(
             _slider(gui, f"t{n} (cm)", TRANSLATION_CM, v, f"c*t_c0 along the goal camera's {n}")
             for n, v in zip(names, st.translation_cm, strict=True)
         )
+        rotation_as = gui.add_dropdown(
+            "rotation as",
+            ROTATION_INPUTS,
+            initial_value=THETAU,
+            hint=f"the rotation sliders: θu (the paper's) or roll-pitch-yaw, c*Rc0 = "
+            f"{RPY_CONVENTION} (fixed axes of the goal camera)",
+        )
         rotation = tuple(
-            _slider(gui, f"θu{n} (deg)", ROTATION_DEG, v, f"θu of c*Rc0, {n} component")
-            for n, v in zip(names, st.thetau_deg, strict=True)
+            _slider(gui, label, ROTATION_DEG, v, hint)
+            for (label, hint), v in zip(ROTATION_LABELS[THETAU], st.thetau_deg, strict=True)
         )
     with gui.add_folder("Controller"):
         d_star = _slider(gui, "d* guess (cm)", D_STAR_CM, st.d_star_cm, "the controller's d̂*")
@@ -257,6 +307,11 @@ def make_controls(
     with gui.add_folder("View"):
         show_arm = gui.add_checkbox("Show arm", initial_value=True)
         show_trajectory = gui.add_checkbox("Show trajectory", initial_value=True)
+        show_drag_handle = gui.add_checkbox(
+            "drag handle",
+            initial_value=True,
+            hint="a 3-D gizmo on the initial camera (while ready): drag it to set the start",
+        )
     controls = Controls(
         image=image_handle,
         status=status,
@@ -267,7 +322,8 @@ def make_controls(
         carrier=carrier,
         speed=speed,
         translation_cm=translation,
-        thetau_deg=rotation,
+        rotation_as=rotation_as,
+        rotation_deg=rotation,
         d_star_cm=d_star,
         gain=gain,
         dt=dt,
@@ -287,6 +343,7 @@ def make_controls(
         decomposition=decomposition,
         show_arm=show_arm,
         show_trajectory=show_trajectory,
+        show_drag_handle=show_drag_handle,
     )
     controls.write(st)
     return controls

@@ -24,6 +24,7 @@ from typing import Any
 import cv2
 import numpy as np
 import viser
+import viser.transforms as vtf
 
 from app.carriers import make_carrier
 from app.compare import CompareTab
@@ -142,6 +143,10 @@ class Session:
         self._mesh_kind = "collision" if config.light_meshes else "visual"
         self._mesh_note = ""
         self._force_changed = threading.Event()
+        self._quiet = threading.local()  # .on: this thread's slider writes restart nothing
+        self._drag_lock = threading.Lock()
+        self._drag_pose: tuple[np.ndarray, np.ndarray] | None = None  # the latest, not applied
+        self._beyond_range = False  # invalid: a drag beyond the sliders' range
         self._numbers_text = numbers_markdown(Panel(None, None), None, None)
         self._numbers_k: int | None = None  # the image the numbers describe
         self._numbers_at = 0.0  # when they were last computed (perf_counter)
@@ -194,18 +199,42 @@ class Session:
             if event.client is not None:
                 self._commands.put(("preset", str(c.preset.value)))
 
+        def changed(event: viser.GuiEvent) -> None:
+            if event.client is None and getattr(self._quiet, "on", False):
+                return  # the session's own rewrite of the same pose
+            self._settings_changed.set()
+
         for handle in c.setting_handles():
-            handle.on_update(lambda _event: self._settings_changed.set())
+            handle.on_update(changed)
+
+        @c.rotation_as.on_update
+        def _(_event: viser.GuiEvent) -> None:
+            self._commands.put(("rotation_as", None))
 
         @c.show_arm.on_update
         @c.show_trajectory.on_update
         @c.show_decomposition.on_update
+        @c.show_drag_handle.on_update
         def _(_event: viser.GuiEvent) -> None:
             self._view_dirty = True
+
+        # async: run on viser's event loop in the order the drag's messages came (a
+        # threadpool callback may run out of order); it only keeps the latest pose.
+        @self.scene.handle.on_update
+        async def _(event: viser.TransformControlsEvent) -> None:
+            if event.client_id is None or event.phase == "start":
+                return  # not a browser's drag, or no move yet
+            self.drag_initial_camera(event.target.wxyz, event.target.position)
 
         @c.force_other.on_update
         def _(_event: viser.GuiEvent) -> None:
             self._force_changed.set()
+
+    def drag_initial_camera(self, wxyz: Any, position: Any) -> None:
+        """The drag handle is at (wxyz, position) in the world: keep only the latest pose;
+        the session's thread applies it at the next frame (as the sliders would)."""
+        with self._drag_lock:
+            self._drag_pose = (np.array(wxyz, dtype=float), np.array(position, dtype=float))
 
     def command(self, name: str, arg: Any = None) -> None:
         """Queue a command: run, pause, step, reset, preset (arg: its name), initial_pose
@@ -231,6 +260,10 @@ class Session:
         start = time.perf_counter()
         with self.lock:
             self._apply_commands()
+            with self._drag_lock:
+                drag, self._drag_pose = self._drag_pose, None
+            if drag is not None:
+                self._apply_drag(*drag)
             if self._settings_changed.is_set():
                 self._settings_changed.clear()
                 self.compare.clear()
@@ -278,6 +311,12 @@ class Session:
                 self.running = False
             elif name == "initial_pose":
                 self._put_initial_pose(arg)
+            elif name == "rotation_as":  # the same pose, other slider values: no restart
+                self._quiet.on = True
+                try:
+                    self.controls.show_rotation_as(str(self.controls.rotation_as.value))
+                finally:
+                    self._quiet.on = False
             elif name == "step":
                 self.running = False
                 if self.sim is not None and self.sim.finished:
@@ -301,27 +340,52 @@ class Session:
         self._settings_changed.clear()
         self._rebuild()
 
-    def _put_initial_pose(self, oMc0: np.ndarray) -> None:
-        """Write oMc0 into the initial-pose sliders (their on_update marks the settings
-        changed: the lab restarts from there at once, as after moving the sliders)."""
+    def _apply_drag(self, wxyz: np.ndarray, position: np.ndarray) -> None:
+        """The drag handle's latest pose (world) becomes the initial pose, as the sliders."""
+        if self.sim is not None and self.sim.steps:
+            return  # a late event: mid-run the handle is hidden
+        wMc = make_pose(vtf.SO3(wxyz / np.linalg.norm(wxyz)).as_matrix(), position)
+        self.scene.note_handle_pose(wMc)
+        self._put_initial_pose(inverse(self.scene.wMo) @ wMc, clamp=True)
+
+    def _put_initial_pose(self, oMc0: np.ndarray, clamp: bool = False) -> None:
+        """Write oMc0 into the initial-pose sliders: the lab restarts from there at once, as
+        after moving the sliders. A pose beyond their range is refused (status invalid); with
+        clamp (the drag handle) the sliders still move, to the nearest values they have, and
+        Reset goes back to the last pose that worked."""
         cdMc0 = inverse(self.base.desired_pose) @ np.asarray(oMc0, dtype=float)
         t_cm = 100.0 * cdMc0[:3, 3]
-        thetau = np.degrees(log_so3(cdMc0[:3, :3]))
-        handles = (*self.controls.translation_cm, *self.controls.thetau_deg)
-        values = (*t_cm, *thetau)
+        rotation = self.controls.rotation_values(np.degrees(log_so3(cdMc0[:3, :3])))
+        handles = (*self.controls.translation_cm, *self.controls.rotation_deg)
+        values = (*t_cm, *rotation)
         outside = [h.label for h, v in zip(handles, values, strict=True) if not h.min <= v <= h.max]
-        if outside:
+        if outside and not clamp:
             self._fail(
                 "invalid", f"that start is beyond the sliders' range ({', '.join(outside)})."
             )
             return
-        for h, v in zip(handles, values, strict=True):
-            h.value = float(v)
+        self._quiet.on = bool(outside)  # a clamped pose is not the one asked for: no restart
+        try:
+            for h, v in zip(handles, values, strict=True):
+                h.value = float(np.clip(v, h.min, h.max))
+        finally:
+            self._quiet.on = False
+        if outside:
+            self.sim = None
+            self._beyond_range = True
+            self._fail(
+                "invalid",
+                f"that start is beyond the sliders' range ({', '.join(outside)}); they stop "
+                "at their ends. Drag back, or Reset.",
+            )
+            return
+        self._settings_changed.set()
 
     def _reset(self) -> None:
         """Back to the initial pose; with invalid settings, to the last ones that worked."""
         self.compare.clear()
-        self._rebuild()
+        if not self._beyond_range:  # the clamped sliders never were a working setup
+            self._rebuild()
         if self.sim is None and self.last_valid is not None:
             self.controls.write(self.last_valid)
             self._settings_changed.clear()
@@ -330,6 +394,7 @@ class Session:
     def _rebuild(self) -> None:
         """A fresh simulation from the controls' values (stops a run)."""
         self.running = False
+        self._beyond_range = False
         st = self.controls.read()
         self.settings = st
         self.sim = None
@@ -502,6 +567,12 @@ class Session:
             "show_decomposition": bool(self.controls.show_decomposition.value),
             "forced": bool(self.controls.force_other.value),
             "numbers": self._numbers_text,
+            # The drag handle: at the initial camera while the lab is at its start (or
+            # invalid: it stays where it was dragged), hidden once a run has begun.
+            "handle": (
+                bool(self.controls.show_drag_handle.value) and (sim is None or not sim.steps),
+                None if sim is None else self.scene.wMo @ sim.scenario.initial_pose,
+            ),
         }
         if sim is None:
             return out
@@ -555,6 +626,7 @@ class Session:
             self.numbers.show(frame["numbers"])
             self.scene.set_arm_visible(frame["show_arm"])
             self.scene.set_trajectory_visible(frame["show_trajectory"])
+            self.scene.update_handle(*frame["handle"])
             if "scenario" not in frame:
                 self.ghosts.update(self.scene.wMo, [], False)
                 self._ghost_key = None

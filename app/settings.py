@@ -16,6 +16,10 @@ from vs25.presets import load_scenario
 from vs25.scenario import Scenario
 
 FREE_CAMERA = "free-flying camera"  # the carrier choice meaning "no arm"
+# How the initial-pose rotation sliders read: θu (the paper's) or roll-pitch-yaw (deg).
+THETAU, RPY = "θu", "roll-pitch-yaw"
+ROTATION_INPUTS = (THETAU, RPY)
+RPY_CONVENTION = "R = Rz(yaw)·Ry(pitch)·Rx(roll)"  # fixed axes x, y, z of the goal camera
 # A hand–eye error magnitude is applied along this unit axis (robots' scalar convention).
 HAND_EYE_AXIS = np.array([1.0, 1.0, 1.0]) / math.sqrt(3.0)
 
@@ -45,6 +49,66 @@ class Settings:
 
     def with_changes(self, **changes: object) -> Settings:
         return replace(self, **changes)
+
+
+def rotation_from_rpy(rpy: np.ndarray) -> np.ndarray:
+    """R = Rz(yaw) · Ry(pitch) · Rx(roll) for rpy = (roll, pitch, yaw) [rad]: roll about x
+    first, then pitch about y, then yaw about z, all fixed axes (ViSP's vpRxyzVector is the
+    other order, Rx · Ry · Rz)."""
+    r, p, y = (float(a) for a in rpy)
+    cr, sr, cp, sp, cy, sy = (
+        math.cos(r),
+        math.sin(r),
+        math.cos(p),
+        math.sin(p),
+        math.cos(y),
+        math.sin(y),
+    )
+    Rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
+    Ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
+    Rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
+    return Rz @ Ry @ Rx
+
+
+def rpy_from_rotation(R: np.ndarray) -> np.ndarray:
+    """(roll, pitch, yaw) [rad] with R = Rz(yaw) · Ry(pitch) · Rx(roll): roll and yaw in
+    (−π, π], pitch in [−π/2, π/2]; at pitch = ±π/2 (gimbal lock) yaw = 0."""
+    R = np.asarray(R, dtype=float)
+    cp = math.hypot(R[0, 0], R[1, 0])
+    pitch = math.atan2(-R[2, 0], cp)
+    if cp < 1e-9:
+        return np.array([math.atan2(-R[1, 2], R[1, 1]), pitch, 0.0])
+    return np.array([math.atan2(R[2, 1], R[2, 2]), pitch, math.atan2(R[1, 0], R[0, 0])])
+
+
+def rpy_deg_from_thetau_deg(thetau_deg) -> tuple[float, float, float]:
+    """The roll-pitch-yaw angles (deg, RPY_CONVENTION) of the rotation θu (deg)."""
+    rpy = rpy_from_rotation(exp_so3(np.radians(np.asarray(thetau_deg, dtype=float))))
+    return tuple(float(a) for a in np.degrees(rpy))
+
+
+def thetau_deg_from_rpy_deg(rpy_deg) -> tuple[float, float, float]:
+    """θu (deg) of the rotation given by its roll-pitch-yaw angles (deg, RPY_CONVENTION)."""
+    R = rotation_from_rpy(np.radians(np.asarray(rpy_deg, dtype=float)))
+    return tuple(float(a) for a in np.degrees(log_so3(R)))
+
+
+def thetau_deg_from_rotation_input(values, rotation_as: str) -> tuple[float, float, float]:
+    """θu (deg) from the three rotation sliders' values read as rotation_as (ROTATION_INPUTS)."""
+    if rotation_as == RPY:
+        return thetau_deg_from_rpy_deg(values)
+    if rotation_as != THETAU:
+        raise ValueError(f"rotation input must be one of {ROTATION_INPUTS}, got {rotation_as!r}.")
+    return tuple(float(v) for v in values)
+
+
+def rotation_input_from_thetau_deg(thetau_deg, rotation_as: str) -> tuple[float, float, float]:
+    """The three rotation sliders' values, read as rotation_as, for the rotation θu (deg)."""
+    if rotation_as == RPY:
+        return rpy_deg_from_thetau_deg(thetau_deg)
+    if rotation_as != THETAU:
+        raise ValueError(f"rotation input must be one of {ROTATION_INPUTS}, got {rotation_as!r}.")
+    return tuple(float(v) for v in thetau_deg)
 
 
 def preset_scenario(preset: str, carrier: str | None = None) -> Scenario:

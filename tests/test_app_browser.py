@@ -99,7 +99,7 @@ def test_paper_preset_runs_to_convergence_with_plots(tab):
     assert session.wait_for(lambda s: s.preset == "near-goal" and s.status.word == "ready")
     _select(page, "Preset", "paper")
     assert session.wait_for(lambda s: s.preset == "paper" and s.status.word == "ready")
-    assert session.controls.thetau_deg[2].value == pytest.approx(96.1)
+    assert session.controls.rotation_deg[2].value == pytest.approx(96.1)
     session.controls.speed.value = 5.0  # the run takes 6.6 s of simulated time
     page.get_by_role("button", name="Run", exact=True).click()
     assert session.wait_for(lambda s: s.status.word == "converged", 60), session.status

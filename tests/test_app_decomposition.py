@@ -95,14 +95,14 @@ def test_forcing_the_other_solution_changes_the_chosen_normal(lab):
 def test_a_pure_rotation_warns_that_the_normal_is_undetermined(lab):
     for h, v in zip(lab.controls.translation_cm, (0.0, 0.0, 0.0), strict=True):
         h.value = v
-    for h, v in zip(lab.controls.thetau_deg, (0.0, 0.0, 30.0), strict=True):
+    for h, v in zip(lab.controls.rotation_deg, (0.0, 0.0, 30.0), strict=True):
         h.value = v
     assert lab.wait_for(
         lambda s: s.status.word == "ready" and abs(s.settings.thetau_deg[2] - 30) < 1e-9
     )
     _step(lab, 1)
     assert lab.wait_for(lambda s: "pure rotation" in s.numbers.text, 5), lab.numbers.text
-    assert "pure rotation" in lab.controls.decomposition.content
+    assert lab.wait_for(lambda s: "pure rotation" in s.controls.decomposition.content, 5)
 
 
 def test_the_numbers_panel_follows_the_run_at_a_modest_rate(lab):
@@ -119,7 +119,12 @@ def test_the_numbers_panel_follows_the_run_at_a_modest_rate(lab):
 
 def test_image_measurement_shows_the_rendered_image_with_outliers(lab):
     c = lab.controls
+
+    def corner() -> np.ndarray:  # the table, bottom right, at the start
+        return c.image.image[400:470, 560:630].astype(float)
+
     assert c.blur_px.disabled and c.intensity_noise.disabled  # ideal measurement
+    assert corner().std(axis=(0, 1)).max() < 1.0  # the drawn (ideal) view is flat
     c.measurement.value = "image"
     c.intensity_noise.value = 20.0
     c.outlier_marks.value = 1
@@ -133,11 +138,6 @@ def test_image_measurement_shows_the_rendered_image_with_outliers(lab):
         )
     ), lab.status
     assert not c.blur_px.disabled and not c.intensity_noise.disabled
-
-    def corner() -> np.ndarray:  # the table, bottom right, at the start
-        return c.image.image[400:470, 560:630].astype(float)
-
-    assert corner().std(axis=(0, 1)).max() < 1.0  # the drawn (ideal) view is flat
     # intensity noise: the rendered image is not (the pane is pushed after the rebuild)
     assert lab.wait_for(lambda s: corner().std(axis=(0, 1)).min() > 10.0)
     corner = corner()

@@ -10,7 +10,7 @@ from app.session import LabConfig, Session
 def _set_pose(session: Session, t_cm, thetau_deg=(0.0, 0.0, 0.0)) -> None:
     for h, v in zip(session.controls.translation_cm, t_cm, strict=True):
         h.value = float(v)
-    for h, v in zip(session.controls.thetau_deg, thetau_deg, strict=True):
+    for h, v in zip(session.controls.rotation_deg, thetau_deg, strict=True):
         h.value = float(v)
 
 
