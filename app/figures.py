@@ -36,7 +36,7 @@ def _nice_ticks(lo: float, hi: float, count: int = 6) -> np.ndarray:
         if span / (m * step) <= count:
             step *= m
             break
-    return np.arange(math.ceil(lo / step) * step, hi + 0.5 * step, step)
+    return np.arange(math.ceil(lo / step) * step, hi + 1e-9 * step, step)  # none past hi
 
 
 def line_plot(
